@@ -1,0 +1,25 @@
+"""The par4 error hierarchy: every failure the stack raises on purpose is a ``Par4Error``."""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "HardwareError", "KinematicsError", "Par4Error", "PlanningError"]
+
+
+class Par4Error(Exception):
+    """Base class of all par4 errors."""
+
+
+class ConfigError(Par4Error, ValueError):
+    """A configuration file or parameter is malformed; the message names the key, value and rule."""
+
+
+class KinematicsError(Par4Error, ValueError):
+    """A pose or joint vector is invalid, unreachable, outside limits, or the DGM did not converge."""
+
+
+class PlanningError(Par4Error):
+    """A motion could not be planned, or a planned motion violates a limit."""
+
+
+class HardwareError(Par4Error):
+    """A hardware plugin is missing, broken, or reported a fault."""

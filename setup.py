@@ -1,0 +1,30 @@
+"""ament_python package par4_driver: ships the Python packages par4_driver and par4_planner."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "par4_driver"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["par4_driver", "par4_driver.*", "par4_planner", "par4_planner.*"]),
+    package_data={"par4_driver": ["py.typed"], "par4_planner": ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="par4 maintainers",
+    maintainer_email="maintainers@par4-robotics.org",
+    description="ROS 2 driver and motion stack for Par4 parallel pick-and-place robots",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [],
+        # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
+        "par4_driver.hardware": [],
+    },
+)
