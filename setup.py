@@ -9,7 +9,9 @@ PACKAGE = "par4_driver"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["par4_driver", "par4_driver.*", "par4_planner", "par4_planner.*"]),
+    packages=find_packages(
+        include=["par4_driver", "par4_driver.*", "par4_planner", "par4_planner.*"]
+    ),
     package_data={"par4_driver": ["py.typed"], "par4_planner": ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -10,11 +10,11 @@ class Par4Error(Exception):
 
 
 class ConfigError(Par4Error, ValueError):
-    """A configuration file or parameter is malformed; the message names the key, value and rule."""
+    """A configuration file or parameter is malformed; the message names key, value and rule."""
 
 
 class KinematicsError(Par4Error, ValueError):
-    """A pose or joint vector is invalid, unreachable, outside limits, or the DGM did not converge."""
+    """A pose or joint vector is invalid, unreachable or outside limits, or the DGM failed."""
 
 
 class PlanningError(Par4Error):

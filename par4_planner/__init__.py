@@ -1,1 +1,1 @@
-"""Par4 motion library (paths, time laws, trajectories) and planner tools. Imports no ROS package."""
+"""Par4 motion library (paths, time laws, trajectories) and planner tools; no ROS imports."""
