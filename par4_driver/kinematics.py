@@ -1,0 +1,528 @@
+"""Par4 kinematics: IGM, DGM, velocity and acceleration models, static force map.
+
+Frames and conventions are those of ROBOT_MODEL.md: base frame at the centre of the motor plane,
+z up; operational coordinates X = (x, y, z, θ) of the controlled point D [m, m, m, rad]; joints
+q = (q1..q4) [rad], q_i = 0 arm horizontal and outward, q_i > 0 down.
+
+Every array function accepts one sample, shape ``(4,)``, or a batch, shape ``(n, 4)``, and returns
+the same leading shape. Geometry per chain i (thesis (2.32)–(2.38), renamed):
+
+    A_i(q_i) = P_i + L (cos q_i w_i − sin q_i e_z)             arm tip (2.36)
+    B_i(X)   = D + k_i h n(θ) + e_i,   n(θ) = (−sin θ, cos θ, 0)  forearm end on the plate
+    ‖A_i − B_i‖² = l²                                          closure (2.31)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .config import RobotConfig
+from .errors import KinematicsError
+
+__all__ = ["DgmResult", "IgmReport", "Kinematics"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class IgmReport:
+    """Per-sample, per-chain outcome of the IGM, without raising.
+
+    Attributes:
+        q: joint angles [rad], shape (n, 4); NaN where a chain is unreachable.
+        reachable: Δ_i ≥ 0 (2.41), shape (n, 4).
+        within_limits: reachable and inside the joint position limits, shape (n, 4).
+        discriminant: Δ_i normalised by ρ_i² (1 − (K/ρ)²), shape (n, 4); < 0 = unreachable.
+    """
+
+    q: F64
+    reachable: NDArray[np.bool_]
+    within_limits: NDArray[np.bool_]
+    discriminant: F64
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """Per sample: all four chains reachable within limits, shape (n,)."""
+        return np.all(self.within_limits, axis=-1)
+
+
+@dataclass(frozen=True, slots=True)
+class DgmResult:
+    """Outcome of the DGM for one sample: pose, Newton iterations used, closure residual [m]."""
+
+    pose: F64
+    iterations: int
+    residual: float
+
+
+def _as_batch(a: ArrayLike, name: str, width: int = 4) -> tuple[F64, bool]:
+    """Return ``a`` as float array (n, width) and whether the input was a single sample."""
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim == 1 and arr.shape[0] == width:
+        return arr[None, :], True
+    if arr.ndim == 2 and arr.shape[1] == width:
+        return arr, False
+    raise KinematicsError(f"{name}: expected shape ({width},) or (n, {width}), got {arr.shape}")
+
+
+def _check_finite(arr: F64, name: str) -> None:
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise KinematicsError(
+            f"{name}: non-finite value {arr[tuple(bad)]} at sample {bad[0]}, component {bad[1]}"
+        )
+
+
+class Kinematics:
+    """Geometric and velocity models of one Par4 robot (vectorised over samples).
+
+    Args:
+        config: the robot; its geometry, amplifier and joint limits are used.
+        dgm_tolerance: closure residual accepted by the DGM [m] (|‖A_i B_i‖ − l| for every chain).
+        dgm_max_iterations: Newton iterations before the DGM reports non-convergence.
+    """
+
+    # Elbow-out working mode: q = φ + arccos(−K/ρ) (2.42), equivalently J_q[i, i] < 0.
+    BRANCH = 1.0
+
+    def __init__(
+        self, config: RobotConfig, *, dgm_tolerance: float = 1e-12, dgm_max_iterations: int = 30
+    ) -> None:
+        self.config = config
+        g = config.geometry
+        self.L = g.arm_length
+        self.l = g.forearm_length
+        self.h = g.plate_h
+        self.P = g.motor_positions
+        self.w = g.arm_directions
+        self.k = g.plate_shift
+        self.e = g.plate_offsets
+        self.yaw_gain = config.amplifier.yaw_gain
+        self.q_min = config.joint_limits.position_min
+        self.q_max = config.joint_limits.position_max
+        self.dgm_tolerance = dgm_tolerance
+        self.dgm_max_iterations = dgm_max_iterations
+        ws = config.workspace
+        self.home_pose = np.array([0.0, 0.0, 0.5 * (ws.z_min + ws.z_max), 0.0])
+        # Plain-float copies for the scalar DGM fast path (no numpy overhead per operation).
+        self._Px = [float(v) for v in self.P[:, 0]]
+        self._Py = [float(v) for v in self.P[:, 1]]
+        self._wx = [float(v) for v in self.w[:, 0]]
+        self._wy = [float(v) for v in self.w[:, 1]]
+        self._kh = [float(v) * self.h for v in self.k]
+        self._ex = [float(v) for v in self.e[:, 0]]
+        self._ey = [float(v) for v in self.e[:, 1]]
+
+    # ---- points -----------------------------------------------------------------------------------
+
+    def plate_points(self, X: ArrayLike) -> F64:
+        """Forearm ends B_i on the plate (2.37)–(2.38), shape (n, 4, 3) or (4, 3) [m], base frame."""
+        Xb, single = _as_batch(X, "pose")
+        s, c = np.sin(Xb[:, 3:4]), np.cos(Xb[:, 3:4])
+        B = np.empty((Xb.shape[0], 4, 3))
+        B[..., 0] = Xb[:, 0:1] - self.k * self.h * s + self.e[:, 0]
+        B[..., 1] = Xb[:, 1:2] + self.k * self.h * c + self.e[:, 1]
+        B[..., 2] = Xb[:, 2:3]
+        return B[0] if single else B
+
+    def arm_points(self, q: ArrayLike) -> F64:
+        """Arm tips (elbows) A_i (2.36), shape (n, 4, 3) or (4, 3) [m], base frame."""
+        qb, single = _as_batch(q, "joints")
+        A = np.empty((qb.shape[0], 4, 3))
+        cq = np.cos(qb)
+        A[..., 0] = self.P[:, 0] + self.L * cq * self.w[:, 0]
+        A[..., 1] = self.P[:, 1] + self.L * cq * self.w[:, 1]
+        A[..., 2] = -self.L * np.sin(qb)
+        return A[0] if single else A
+
+    def tool_yaw(self, theta: ArrayLike) -> F64:
+        """Tool yaw [rad] about +z for plate angle θ: (−1)^α ρ θ (2.6)."""
+        return self.yaw_gain * np.asarray(theta, dtype=float)
+
+    def plate_angle(self, tool_yaw: ArrayLike) -> F64:
+        """Plate angle θ [rad] that gives the tool yaw [rad] (inverse of ``tool_yaw``)."""
+        return np.asarray(tool_yaw, dtype=float) / self.yaw_gain
+
+    # ---- IGM --------------------------------------------------------------------------------------
+
+    def _igm_terms(self, Xb: F64) -> tuple[F64, F64, F64]:
+        """I_i, J_i, K_i of (2.39)–(2.40) for poses (n, 4); each (n, 4)."""
+        s, c = np.sin(Xb[:, 3:4]), np.cos(Xb[:, 3:4])
+        dx = self.P[:, 0] - (Xb[:, 0:1] - self.k * self.h * s + self.e[:, 0])  # (P_i − B_i)
+        dy = self.P[:, 1] - (Xb[:, 1:2] + self.k * self.h * c + self.e[:, 1])
+        dz = -Xb[:, 2:3]
+        I = np.broadcast_to(-2.0 * self.L * dz, dx.shape)
+        J = 2.0 * self.L * (dx * self.w[:, 0] + dy * self.w[:, 1])
+        K = dx * dx + dy * dy + dz * dz + (self.L**2 - self.l**2)
+        return I, J, K
+
+    def igm_report(self, X: ArrayLike) -> IgmReport:
+        """Solve the IGM for every sample and chain and report reachability; never raises on reach.
+
+        Args:
+            X: poses (x, y, z, θ) [m, rad], shape (4,) or (n, 4), base frame.
+
+        Returns:
+            IgmReport with arrays of shape (n, 4) (n = 1 for a single pose).
+        """
+        Xb, _ = _as_batch(X, "pose")
+        _check_finite(Xb, "pose")
+        I, J, K = self._igm_terms(Xb)
+        rho = np.hypot(I, J)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = -K / rho
+        disc = 1.0 - ratio * ratio
+        reachable = disc >= 0.0
+        # I sin q + J cos q = ρ cos(q − φ), φ = atan2(I, J): q = φ ± arccos(−K/ρ)  (2.42)
+        q = np.arctan2(I, J) + self.BRANCH * np.arccos(np.clip(ratio, -1.0, 1.0))
+        q = (q + np.pi) % (2.0 * np.pi) - np.pi
+        q = np.where(reachable, q, np.nan)
+        within = reachable & (q >= self.q_min) & (q <= self.q_max)
+        return IgmReport(q=q, reachable=reachable, within_limits=within, discriminant=disc)
+
+    def joints_from_pose(self, X: ArrayLike, *, check_limits: bool = True) -> F64:
+        """IGM (2.39)–(2.42): joint angles [rad] for poses X (x, y, z, θ) [m, rad], base frame.
+
+        Args:
+            X: shape (4,) or (n, 4).
+            check_limits: also require every joint inside the configured position limits.
+
+        Returns:
+            q, same leading shape as X.
+
+        Raises:
+            KinematicsError: wrong shape, non-finite input, a chain that cannot reach the pose, or
+                (with ``check_limits``) a joint outside its limits — naming sample, chain and value.
+        """
+        Xb, single = _as_batch(X, "pose")
+        rep = self.igm_report(Xb)
+        if not np.all(rep.reachable):
+            n, i = np.argwhere(~rep.reachable)[0]
+            raise KinematicsError(
+                f"pose {np.round(Xb[n], 6).tolist()} (sample {n}) is unreachable: chain {i + 1} "
+                f"cannot close (forearm l = {self.l} m too short for that point)"
+            )
+        if check_limits and not np.all(rep.within_limits):
+            n, i = np.argwhere(~rep.within_limits)[0]
+            raise KinematicsError(
+                f"pose {np.round(Xb[n], 6).tolist()} (sample {n}) needs joint_{i + 1} = "
+                f"{math.degrees(rep.q[n, i]):.3f} deg, outside the limits "
+                f"[{math.degrees(self.q_min):.1f}, {math.degrees(self.q_max):.1f}] deg"
+            )
+        return rep.q[0] if single else rep.q
+
+    # ---- velocity model ---------------------------------------------------------------------------
+
+    def _chain_vectors(self, Xb: F64, qb: F64) -> tuple[F64, F64, F64, F64]:
+        """d = A − B (n, 4, 3), ∂A/∂q (n, 4, 3), n'(θ) (n, 3), n''(θ) (n, 3)."""
+        A = self.arm_points(qb)
+        B = self.plate_points(Xb)
+        if A.ndim == 2:
+            A, B = A[None], B[None]
+        d = A - B
+        sq, cq = np.sin(qb), np.cos(qb)
+        dA = np.empty_like(d)
+        dA[..., 0] = -self.L * sq * self.w[:, 0]
+        dA[..., 1] = -self.L * sq * self.w[:, 1]
+        dA[..., 2] = -self.L * cq
+        s, c = np.sin(Xb[:, 3]), np.cos(Xb[:, 3])
+        zero = np.zeros_like(s)
+        dn = np.stack([-c, -s, zero], axis=-1)  # n'(θ)
+        ddn = np.stack([s, -c, zero], axis=-1)  # n''(θ)
+        return d, dA, dn, ddn
+
+    def jacobians(self, X: ArrayLike, q: ArrayLike) -> tuple[F64, F64]:
+        """J_x and J_q of J_x Ẋ = J_q q̇ (1.7), (3.13)–(3.14) / (3.51).
+
+        Args:
+            X: poses, shape (4,) or (n, 4); q: matching joints, same shape.
+
+        Returns:
+            (J_x, J_q), each (4, 4) or (n, 4, 4); rows are chains; J_q is diagonal.
+        """
+        Xb, single = _as_batch(X, "pose")
+        qb, _ = _as_batch(q, "joints")
+        if qb.shape != Xb.shape:
+            raise KinematicsError(f"pose shape {Xb.shape} and joints shape {qb.shape} differ")
+        d, dA, dn, _ = self._chain_vectors(Xb, qb)
+        Jx = np.empty((Xb.shape[0], 4, 4))
+        Jx[..., :3] = d
+        Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
+        Jq = np.zeros_like(Jx)
+        idx = np.arange(4)
+        Jq[:, idx, idx] = np.einsum("nic,nic->ni", d, dA)
+        return (Jx[0], Jq[0]) if single else (Jx, Jq)
+
+    def jacobian(self, X: ArrayLike, q: ArrayLike) -> F64:
+        """J = J_x⁻¹ J_q (2.44): Ẋ = J q̇; shape (4, 4) or (n, 4, 4)."""
+        Jx, Jq = self.jacobians(X, q)
+        return np.linalg.solve(Jx, Jq)
+
+    def pose_velocity(self, X: ArrayLike, q: ArrayLike, qd: ArrayLike) -> F64:
+        """Ẋ = J q̇ (2.45) [m/s, rad/s] from joint speeds q̇ [rad/s]; shape like X."""
+        Jx, Jq = self.jacobians(X, q)
+        qdb, single = _as_batch(qd, "joint velocity")
+        rhs = np.einsum("nij,nj->ni", np.atleast_3d(Jq) if Jq.ndim == 3 else Jq[None], qdb)
+        out = np.linalg.solve(Jx if Jx.ndim == 3 else Jx[None], rhs[..., None])[..., 0]
+        return out[0] if single else out
+
+    def joint_velocity(self, X: ArrayLike, q: ArrayLike, Xd: ArrayLike) -> F64:
+        """q̇ = J_q⁻¹ J_x Ẋ [rad/s] from the pose velocity Ẋ [m/s, rad/s]; shape like X."""
+        Jx, Jq = self.jacobians(X, q)
+        Xdb, single = _as_batch(Xd, "pose velocity")
+        Jx3 = Jx if Jx.ndim == 3 else Jx[None]
+        jq = np.diagonal(Jq if Jq.ndim == 3 else Jq[None], axis1=1, axis2=2)
+        out = np.einsum("nij,nj->ni", Jx3, Xdb) / jq
+        return out[0] if single else out
+
+    def _accel_term(self, Xb: F64, qb: F64, Xdb: F64, qdb: F64) -> tuple[F64, F64, F64]:
+        """J_x, diag J_q and c of the second-order closure J_q q̈ − J_x Ẍ + c = 0.
+
+        Differentiating d_i·ḋ_i = 0 gives c_i = ‖ḋ_i‖² + d_i·(A_i'' q̇_i² − k_i h n''(θ) θ̇²).
+        """
+        d, dA, dn, ddn = self._chain_vectors(Xb, qb)
+        kh = (self.k * self.h)[None, :, None]
+        dd = dA * qdb[..., None] - Xdb[:, None, :3] - kh * dn[:, None, :] * Xdb[:, None, 3:4]
+        sq, cq = np.sin(qb), np.cos(qb)
+        ddA = np.empty_like(d)
+        ddA[..., 0] = -self.L * cq * self.w[:, 0]
+        ddA[..., 1] = -self.L * cq * self.w[:, 1]
+        ddA[..., 2] = self.L * sq
+        second = ddA * (qdb**2)[..., None] - kh * ddn[:, None, :] * (Xdb[:, 3:4] ** 2)[..., None]
+        c = np.einsum("nic,nic->ni", dd, dd) + np.einsum("nic,nic->ni", d, second)
+        Jx = np.empty((Xb.shape[0], 4, 4))
+        Jx[..., :3] = d
+        Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
+        jq = np.einsum("nic,nic->ni", d, dA)
+        return Jx, jq, c
+
+    def pose_acceleration(
+        self, X: ArrayLike, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+    ) -> tuple[F64, F64]:
+        """Ẍ = J q̈ + J̇ q̇ (3.36) and Ẋ = J q̇, from joint motion; each shaped like X.
+
+        Returns:
+            (Ẋ [m/s, rad/s], Ẍ [m/s², rad/s²]).
+        """
+        Xb, single = _as_batch(X, "pose")
+        qb, _ = _as_batch(q, "joints")
+        qdb, _ = _as_batch(qd, "joint velocity")
+        qddb, _ = _as_batch(qdd, "joint acceleration")
+        Xd = self.pose_velocity(Xb, qb, qdb)
+        Jx, jq, c = self._accel_term(Xb, qb, Xd, qdb)
+        Xdd = np.linalg.solve(Jx, (jq * qddb + c)[..., None])[..., 0]
+        return (Xd[0], Xdd[0]) if single else (Xd, Xdd)
+
+    def jdot_qdot(self, X: ArrayLike, q: ArrayLike, qd: ArrayLike) -> F64:
+        """J̇ q̇ [m/s², rad/s²]: the pose acceleration at q̈ = 0; shaped like X."""
+        qdd = np.zeros_like(np.asarray(qd, dtype=float))
+        return self.pose_acceleration(X, q, qd, qdd)[1]
+
+    def joint_acceleration(
+        self, X: ArrayLike, q: ArrayLike, Xd: ArrayLike, Xdd: ArrayLike
+    ) -> tuple[F64, F64]:
+        """q̇ and q̈ [rad/s, rad/s²] from the pose velocity and acceleration; each shaped like X.
+
+        Uses q̈ = J_q⁻¹ (J_x Ẍ − c) with c from the second-order closure (no finite differences).
+        """
+        Xb, single = _as_batch(X, "pose")
+        qb, _ = _as_batch(q, "joints")
+        Xdb, _ = _as_batch(Xd, "pose velocity")
+        Xddb, _ = _as_batch(Xdd, "pose acceleration")
+        qd = self.joint_velocity(Xb, qb, Xdb)
+        Jx, jq, c = self._accel_term(Xb, qb, Xdb, qd)
+        qdd = (np.einsum("nij,nj->ni", Jx, Xddb) - c) / jq
+        return (qd[0], qdd[0]) if single else (qd, qdd)
+
+    def joint_torques_from_wrench(self, X: ArrayLike, q: ArrayLike, f: ArrayLike) -> F64:
+        """Static force map τ = Jᵀ f (3.7): f = (F_x, F_y, F_z [N], M_θ [N·m]) at D → τ [N·m]."""
+        Jt = np.swapaxes(self.jacobian(X, q), -1, -2)
+        fb = np.asarray(f, dtype=float)
+        return np.einsum("...ij,...j->...i", Jt, fb)
+
+    # ---- DGM --------------------------------------------------------------------------------------
+
+    def pose_from_joints(self, q: ArrayLike, seed: ArrayLike | None = None) -> F64:
+        """DGM (2.43)–(2.45): pose X (x, y, z, θ) [m, rad] for joints q [rad].
+
+        Newton on the four closure constraints, seeded with ``seed`` (the last pose when tracking;
+        default: mid-workspace). The result always satisfies the closure within
+        ``dgm_tolerance`` and lies in the elbow-out working mode.
+
+        Args:
+            q: shape (4,) or (n, 4). seed: pose(s), shape (4,) or like q.
+
+        Raises:
+            KinematicsError: bad shape, non-finite input, or no convergence (names the sample).
+        """
+        qb, single = _as_batch(q, "joints")
+        _check_finite(qb, "joints")
+        if single:
+            s = self.home_pose if seed is None else np.asarray(seed, dtype=float)
+            if s.shape != (4,):
+                raise KinematicsError(f"seed: expected shape (4,), got {s.shape}")
+            return self.dgm_one(qb[0], s).pose
+        return self._dgm_batch(qb, seed)
+
+    def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
+        """Scalar DGM for one sample (the tracking hot path); see ``pose_from_joints``.
+
+        Pure-float code: at this size numpy's per-call overhead would dominate.
+        """
+        qs = [float(v) for v in q]
+        x, y, z, t = (float(v) for v in seed)
+        if len(qs) != 4 or not all(map(math.isfinite, (*qs, x, y, z, t))):
+            raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 finite values each")
+        L, l2, inv2l = self.L, self.l * self.l, 0.5 / self.l
+        Px, Py, wx, wy = self._Px, self._Py, self._wx, self._wy
+        kh, ex, ey = self._kh, self._ex, self._ey
+        sq = [math.sin(v) for v in qs]
+        cq = [math.cos(v) for v in qs]
+        # Arm tips are fixed during the iterations; fold the plate offsets e_i into them.
+        ax = [Px[i] + L * cq[i] * wx[i] - ex[i] for i in range(4)]
+        ay = [Py[i] + L * cq[i] * wy[i] - ey[i] for i in range(4)]
+        az = [-L * sq[i] for i in range(4)]
+        ax0, ax1, ax2, ax3 = ax
+        ay0, ay1, ay2, ay3 = ay
+        az0, az1, az2, az3 = az
+        kh0, kh1, kh2, kh3 = kh
+        tol2l = self.dgm_tolerance / inv2l
+        for it in range(self.dgm_max_iterations + 1):
+            st, ct = math.sin(t), math.cos(t)
+            # Unrolled over the four chains: this loop is the state node's hot path.
+            d0x = ax0 - x + kh0 * st
+            d0y = ay0 - y - kh0 * ct
+            d0z = az0 - z
+            F0 = d0x * d0x + d0y * d0y + d0z * d0z - l2
+            d1x = ax1 - x + kh1 * st
+            d1y = ay1 - y - kh1 * ct
+            d1z = az1 - z
+            F1 = d1x * d1x + d1y * d1y + d1z * d1z - l2
+            d2x = ax2 - x + kh2 * st
+            d2y = ay2 - y - kh2 * ct
+            d2z = az2 - z
+            F2 = d2x * d2x + d2y * d2y + d2z * d2z - l2
+            d3x = ax3 - x + kh3 * st
+            d3y = ay3 - y - kh3 * ct
+            d3z = az3 - z
+            F3 = d3x * d3x + d3y * d3y + d3z * d3z - l2
+            worst = max(abs(F0), abs(F1), abs(F2), abs(F3))
+            if worst <= tol2l:  # |‖d‖ − l| ≈ |F| / 2l
+                d = ((d0x, d0y, d0z), (d1x, d1y, d1z), (d2x, d2y, d2z), (d3x, d3y, d3z))
+                # Elbow-out working mode ⇔ J_q[i, i] = d_i·∂A_i/∂q_i < 0 for every chain.
+                for i in range(4):
+                    dx, dy, dz = d[i]
+                    jq = -L * (sq[i] * (dx * wx[i] + dy * wy[i]) + cq[i] * dz)
+                    if self.BRANCH * jq > 0.0:
+                        raise KinematicsError(
+                            f"DGM for joints {qs} converged to another assembly mode from seed "
+                            f"{list(seed)}; use a seed closer to the robot's pose"
+                        )
+                return DgmResult(np.array([x, y, z, t]), it, worst * inv2l)
+            step = _solve4(
+                (
+                    (d0x, d0y, d0z, -kh0 * (d0x * ct + d0y * st), 0.5 * F0),
+                    (d1x, d1y, d1z, -kh1 * (d1x * ct + d1y * st), 0.5 * F1),
+                    (d2x, d2y, d2z, -kh2 * (d2x * ct + d2y * st), 0.5 * F2),
+                    (d3x, d3y, d3z, -kh3 * (d3x * ct + d3y * st), 0.5 * F3),
+                )
+            )  # X += J_x⁻¹ F / 2 (Newton on ‖A_i − B_i‖² − l² = 0)
+            if step is None:
+                break
+            x, y, z, t = x + step[0], y + step[1], z + step[2], t + step[3]
+            if not (abs(x) < 1e3 and abs(y) < 1e3 and abs(z) < 1e3):
+                break
+        raise KinematicsError(
+            f"DGM did not converge for joints {qs} rad from seed {list(seed)} "
+            f"within {self.dgm_max_iterations} iterations (singular or unassemblable)"
+        )
+
+    def _dgm_batch(self, qb: F64, seed: ArrayLike | None) -> F64:
+        n = qb.shape[0]
+        if seed is None:
+            X = np.broadcast_to(self.home_pose, (n, 4)).copy()
+        else:
+            X, _ = _as_batch(seed, "seed")
+            X = np.broadcast_to(X, (n, 4)).copy()
+        A = self.arm_points(qb)
+        l2 = self.l**2
+        active = np.ones(n, dtype=bool)
+        for _ in range(self.dgm_max_iterations):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            Xa = X[idx]
+            d = A[idx] - self.plate_points(Xa)
+            F = np.einsum("nic,nic->ni", d, d) - l2
+            done = np.max(np.abs(F), axis=1) / (2.0 * self.l) <= self.dgm_tolerance
+            active[idx[done]] = False
+            if np.all(done):
+                break
+            sel = ~done
+            s, c = np.sin(Xa[sel, 3]), np.cos(Xa[sel, 3])
+            ds = d[sel]
+            Jx = np.empty((ds.shape[0], 4, 4))
+            Jx[..., :3] = ds
+            Jx[..., 3] = self.k * self.h * (-ds[..., 0] * c[:, None] - ds[..., 1] * s[:, None])
+            try:
+                step = np.linalg.solve(Jx, 0.5 * F[sel][..., None])[..., 0]
+            except np.linalg.LinAlgError as err:
+                raise KinematicsError("DGM batch: singular J_x during Newton iterations") from err
+            X[idx[sel]] = Xa[sel] + step
+        if np.any(active):
+            k = int(np.flatnonzero(active)[0])
+            raise KinematicsError(
+                f"DGM did not converge for {int(active.sum())} of {n} samples (first: sample {k}, "
+                f"joints {qb[k].tolist()} rad) within {self.dgm_max_iterations} iterations"
+            )
+        _, Jq = self.jacobians(X, qb)
+        bad = np.any(self.BRANCH * np.diagonal(Jq, axis1=1, axis2=2) > 0.0, axis=1)
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise KinematicsError(
+                f"DGM batch: sample {k} (joints {qb[k].tolist()}) converged to another assembly "
+                "mode; seed it closer to the robot's pose"
+            )
+        return X
+
+    def closure_residual(self, X: ArrayLike, q: ArrayLike) -> F64:
+        """max_i |‖A_i − B_i‖ − l| [m] per sample: how far (X, q) is from closing the chains."""
+        A = self.arm_points(q)
+        B = self.plate_points(X)
+        return np.max(np.abs(np.linalg.norm(A - B, axis=-1) - self.l), axis=-1)
+
+
+def _solve4(rows: tuple[tuple[float, float, float, float, float], ...]) -> tuple[float, ...] | None:
+    """Solve J_x δ = r for one pose; rows are (J_x[i, 0..3], r_i). None if singular.
+
+    Eliminates z with the row of largest |d_z| (forearms hang down, so that column is never
+    small in the workspace), then solves the 3×3 rest by Cramer's rule. Straight-line float code:
+    ~3× faster than a generic loop or ``numpy.linalg.solve`` at this size.
+    """
+    c0, c1, c2, c3 = abs(rows[0][2]), abs(rows[1][2]), abs(rows[2][2]), abs(rows[3][2])
+    p = (0 if c0 >= c1 else 1) if max(c0, c1) >= max(c2, c3) else (2 if c2 >= c3 else 3)
+    pa, pb, pc, pd, pr = rows[p]
+    if abs(pc) < 1e-14:
+        return None
+    red = []
+    for i in range(4):
+        if i != p:
+            a, b, c, d, r = rows[i]
+            f = c / pc
+            red.append((a - f * pa, b - f * pb, d - f * pd, r - f * pr))
+    (a1, b1, d1, r1), (a2, b2, d2, r2), (a3, b3, d3, r3) = red
+    m1 = b2 * d3 - d2 * b3
+    m2 = a2 * d3 - d2 * a3
+    m3 = a2 * b3 - b2 * a3
+    det = a1 * m1 - b1 * m2 + d1 * m3
+    if abs(det) < 1e-18:
+        return None
+    x = (r1 * m1 - b1 * (r2 * d3 - d2 * r3) + d1 * (r2 * b3 - b2 * r3)) / det
+    y = (a1 * (r2 * d3 - d2 * r3) - r1 * m2 + d1 * (a2 * r3 - r2 * a3)) / det
+    t = (a1 * (b2 * r3 - r2 * b3) - b1 * (a2 * r3 - r2 * a3) + r1 * m3) / det
+    z = (pr - pa * x - pb * y - pd * t) / pc
+    return (x, y, z, t)
