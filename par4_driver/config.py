@@ -109,7 +109,7 @@ class Geometry:
 
     @property
     def arm_directions(self) -> np.ndarray:
-        """w_i, shape (4, 3): horizontal unit direction of arm i at q_i = 0 (radial u_i by default)."""
+        """w_i, shape (4, 3): horizontal direction of arm i at q_i = 0 (radial u_i by default)."""
         b = np.asarray(self.arm_angles)
         return np.stack([np.cos(b), np.sin(b), 0 * b], 1)
 
@@ -220,7 +220,7 @@ class Workspace:
             )
         if not (self.theta_min < self.theta_max):
             raise ConfigError(
-                f"workspace.theta = [{self.theta_min}, {self.theta_max}]: need theta_min < theta_max"
+                f"workspace.theta = [{self.theta_min}, {self.theta_max}]: need min < max"
             )
 
 
@@ -312,7 +312,7 @@ class RobotConfig:
         return replace(self, geometry=replace(self.geometry, plate=PlateVariant(plate)))
 
 
-# ---- YAML -----------------------------------------------------------------------------------------
+# ---- YAML -------------------------------------------------------------------------------------
 
 _SCHEMA: dict[str, Any] = {
     "name": str,
@@ -360,9 +360,7 @@ def _check_schema(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: st
     for key, value in data.items():
         path = f"{prefix}{key}"
         if key not in schema:
-            raise ConfigError(
-                f"unknown key '{path}' (allowed here: {', '.join(sorted(schema))})"
-            )
+            raise ConfigError(f"unknown key '{path}' (allowed here: {', '.join(sorted(schema))})")
         kind = schema[key]
         if isinstance(kind, dict):
             _check_schema(value, kind, f"{path}.")
@@ -399,7 +397,7 @@ def _motor_angles_from_positions(value: list) -> tuple[tuple[float, ...], float]
 
 
 def robot_config_from_dict(data: Mapping[str, Any]) -> RobotConfig:
-    """Build and validate a ``RobotConfig`` from the parsed YAML mapping (see ``config/par4.yaml``).
+    """Build and validate a ``RobotConfig`` from a parsed YAML mapping (``config/par4.yaml``).
 
     Raises:
         ConfigError: unknown key, wrong type, or a value that breaks a rule (message names it).
@@ -435,7 +433,7 @@ def robot_config_from_dict(data: Mapping[str, Any]) -> RobotConfig:
                 f"geometry.plate.variant = {plate['variant']!r}: must be 'original' or 'symmetric'"
             ) from err
 
-    def section(name: str, cls: type, deg_keys: Mapping[str, str] = {}) -> Any:  # noqa: B006
+    def section(name: str, cls: type, deg_keys: Mapping[str, str] = {}) -> Any:
         raw = dict(data.get(name, {}))
         out = {}
         for key, value in raw.items():
@@ -472,7 +470,7 @@ def default_config_path(name: str = "par4.yaml") -> Path:
         from ament_index_python.packages import get_package_share_directory
 
         return Path(get_package_share_directory("par4_driver")) / "config" / name
-    except Exception as err:  # noqa: BLE001 - any lookup failure means "not found"
+    except Exception as err:
         raise ConfigError(f"robot config '{name}' not found in {CONFIG_DIR}") from err
 
 

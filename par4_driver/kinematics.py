@@ -27,6 +27,10 @@ __all__ = ["DgmResult", "IgmReport", "Kinematics"]
 
 F64 = NDArray[np.float64]
 
+# DGM Newton step caps [m], [rad]: keep cold-seeded iterations in the working assembly mode.
+MAX_STEP_XYZ = 0.2
+MAX_STEP_THETA = 0.5
+
 
 @dataclass(frozen=True, slots=True)
 class IgmReport:
@@ -117,10 +121,10 @@ class Kinematics:
         self._ex = [float(v) for v in self.e[:, 0]]
         self._ey = [float(v) for v in self.e[:, 1]]
 
-    # ---- points -----------------------------------------------------------------------------------
+    # ---- points --------------------------------------------------------------------------------
 
     def plate_points(self, X: ArrayLike) -> F64:
-        """Forearm ends B_i on the plate (2.37)–(2.38), shape (n, 4, 3) or (4, 3) [m], base frame."""
+        """Forearm ends B_i (2.37)–(2.38), shape (n, 4, 3) or (4, 3) [m], base frame."""
         Xb, single = _as_batch(X, "pose")
         s, c = np.sin(Xb[:, 3:4]), np.cos(Xb[:, 3:4])
         B = np.empty((Xb.shape[0], 4, 3))
@@ -147,7 +151,7 @@ class Kinematics:
         """Plate angle θ [rad] that gives the tool yaw [rad] (inverse of ``tool_yaw``)."""
         return np.asarray(tool_yaw, dtype=float) / self.yaw_gain
 
-    # ---- IGM --------------------------------------------------------------------------------------
+    # ---- IGM -----------------------------------------------------------------------------------
 
     def _igm_terms(self, Xb: F64) -> tuple[F64, F64, F64]:
         """I_i, J_i, K_i of (2.39)–(2.40) for poses (n, 4); each (n, 4)."""
@@ -196,7 +200,7 @@ class Kinematics:
 
         Raises:
             KinematicsError: wrong shape, non-finite input, a chain that cannot reach the pose, or
-                (with ``check_limits``) a joint outside its limits — naming sample, chain and value.
+                (with ``check_limits``) a joint outside its limits; names sample, chain, value.
         """
         Xb, single = _as_batch(X, "pose")
         rep = self.igm_report(Xb)
@@ -215,7 +219,7 @@ class Kinematics:
             )
         return rep.q[0] if single else rep.q
 
-    # ---- velocity model ---------------------------------------------------------------------------
+    # ---- velocity model ------------------------------------------------------------------------
 
     def _chain_vectors(self, Xb: F64, qb: F64) -> tuple[F64, F64, F64, F64]:
         """d = A − B (n, 4, 3), ∂A/∂q (n, 4, 3), n'(θ) (n, 3), n''(θ) (n, 3)."""
@@ -344,7 +348,7 @@ class Kinematics:
         fb = np.asarray(f, dtype=float)
         return np.einsum("...ij,...j->...i", Jt, fb)
 
-    # ---- DGM --------------------------------------------------------------------------------------
+    # ---- DGM -----------------------------------------------------------------------------------
 
     def pose_from_joints(self, q: ArrayLike, seed: ArrayLike | None = None) -> F64:
         """DGM (2.43)–(2.45): pose X (x, y, z, θ) [m, rad] for joints q [rad].
@@ -376,7 +380,9 @@ class Kinematics:
         qs = [float(v) for v in q]
         x, y, z, t = (float(v) for v in seed)
         if len(qs) != 4 or not all(map(math.isfinite, (*qs, x, y, z, t))):
-            raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 finite values each")
+            raise KinematicsError(
+                f"joints {list(q)} / seed {list(seed)}: need 4 finite values each"
+            )
         L, l2, inv2l = self.L, self.l * self.l, 0.5 / self.l
         Px, Py, wx, wy = self._Px, self._Py, self._wx, self._wy
         kh, ex, ey = self._kh, self._ex, self._ey
@@ -433,9 +439,16 @@ class Kinematics:
             )  # X += J_x⁻¹ F / 2 (Newton on ‖A_i − B_i‖² − l² = 0)
             if step is None:
                 break
-            x, y, z, t = x + step[0], y + step[1], z + step[2], t + step[3]
-            if not (abs(x) < 1e3 and abs(y) < 1e3 and abs(z) < 1e3):
-                break
+            sx, sy, sz, stt = step
+            # Damping for cold seeds: a full Newton step from far away can overshoot into another
+            # assembly mode; tracking seeds never reach these caps.
+            big = max(abs(sx), abs(sy), abs(sz))
+            scale = 1.0
+            if big > MAX_STEP_XYZ:
+                scale = MAX_STEP_XYZ / big
+            if abs(stt) * scale > MAX_STEP_THETA:
+                scale = MAX_STEP_THETA / abs(stt)
+            x, y, z, t = x + scale * sx, y + scale * sy, z + scale * sz, t + scale * stt
         raise KinematicsError(
             f"DGM did not converge for joints {qs} rad from seed {list(seed)} "
             f"within {self.dgm_max_iterations} iterations (singular or unassemblable)"
@@ -472,7 +485,10 @@ class Kinematics:
                 step = np.linalg.solve(Jx, 0.5 * F[sel][..., None])[..., 0]
             except np.linalg.LinAlgError as err:
                 raise KinematicsError("DGM batch: singular J_x during Newton iterations") from err
-            X[idx[sel]] = Xa[sel] + step
+            big = np.max(np.abs(step[:, :3]), axis=1)
+            scale = np.minimum(1.0, MAX_STEP_XYZ / np.maximum(big, 1e-300))
+            scale = np.minimum(scale, MAX_STEP_THETA / np.maximum(np.abs(step[:, 3]), 1e-300))
+            X[idx[sel]] = Xa[sel] + scale[:, None] * step
         if np.any(active):
             k = int(np.flatnonzero(active)[0])
             raise KinematicsError(
@@ -496,7 +512,9 @@ class Kinematics:
         return np.max(np.abs(np.linalg.norm(A - B, axis=-1) - self.l), axis=-1)
 
 
-def _solve4(rows: tuple[tuple[float, float, float, float, float], ...]) -> tuple[float, ...] | None:
+def _solve4(
+    rows: tuple[tuple[float, float, float, float, float], ...],
+) -> tuple[float, ...] | None:
     """Solve J_x δ = r for one pose; rows are (J_x[i, 0..3], r_i). None if singular.
 
     Eliminates z with the row of largest |d_z| (forearms hang down, so that column is never

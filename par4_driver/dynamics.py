@@ -1,0 +1,208 @@
+"""Simplified inverse dynamic model of the Par4 (§3.2, (3.11)–(3.30); symmetric plate (3.53)).
+
+Per chain, the actuated inertia i_act, gravity of arm and forearm, dry and viscous friction act on
+q directly (3.11). The travelling plate is two point masses, m'_1 at the centre of half-plate A and
+m'_2 at half-plate B, each at p_k = D + κ_k h n(θ) (original plate: κ = 0, 1; symmetric: ∓1/2),
+plus the payload at the tool point D. Their forces map to the joints through the Jacobian:
+
+    τ = i_act q̈ − cos(q) g(L_G m4 + L m5) + f_s sign(q̇) + f_v q̇
+        + Jᵀ Σ_k T_kᵀ m_k (p̈_k − g⃗) + Jᵀ [m_p (D̈ − g⃗); ρ² i_p θ̈]          (3.30)
+
+with T_k = ∂p_k/∂X (3.21)–(3.22), p̈_k from (3.23), g⃗ = (0, 0, −g). The thesis writes
+M(ẍ + g) with g = (0, 0, −g, 0); the force a body needs is M(ẍ − g⃗) (ROBOT_MODEL.md errata), which
+the static test and the power balance confirm. For the symmetric plate the thesis lumps the masses
+at D ((3.49), (3.52)); keeping the two points is exact for the same point-mass model and reduces
+to (3.53) when θ̇ = θ̈ = 0. The tool turns by ρθ, so the payload's yaw inertia appears as ρ² i_p on
+θ.
+
+Everything is vectorised over samples: arrays (n, 4) in, (n, 4) out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .config import Payload, RobotConfig
+from .kinematics import Kinematics, _as_batch
+
+__all__ = ["Dynamics"]
+
+F64 = NDArray[np.float64]
+
+
+class Dynamics:
+    """Inverse dynamics, regressor and energy of one Par4 (output side, per chain).
+
+    Args:
+        config: the robot (geometry, dynamic parameters, payload).
+        kinematics: reuse an existing ``Kinematics`` of the same config.
+    """
+
+    def __init__(self, config: RobotConfig, kinematics: Kinematics | None = None) -> None:
+        self.config = config
+        self.kin = kinematics or Kinematics(config)
+        self.params = config.dynamics
+        self.kappa = np.array(config.geometry.half_plate_shift)  # (κ_A, κ_B)
+        self.h = config.geometry.plate_h
+        self.rho2 = config.amplifier.rho**2
+
+    # ---- building blocks -----------------------------------------------------------------------
+
+    def _point_forces(self, X: F64, Xd: F64, Xdd: F64) -> tuple[F64, F64, F64]:
+        """Generalised forces on X per unit mass of half-plates A and B, and of the payload.
+
+        Returns f_A, f_B, f_D, each (n, 4): T_kᵀ (p̈_k − g⃗) for k = A, B, and (D̈ − g⃗, 0).
+        """
+        g = self.params.g
+        s, c = np.sin(X[:, 3]), np.cos(X[:, 3])
+        dn = np.stack([-c, -s], axis=1)  # n'(θ), xy components (z = 0)
+        ddn = np.stack([s, -c], axis=1)  # n''(θ)
+        th_d, th_dd = Xd[:, 3:4], Xdd[:, 3:4]
+        out = []
+        for kappa in self.kappa:
+            acc = Xdd[:, :3].copy()
+            acc[:, :2] += kappa * self.h * (dn * th_dd + ddn * th_d**2)  # (3.23)
+            acc[:, 2] += g
+            f = np.empty_like(X)
+            f[:, :3] = acc
+            f[:, 3] = kappa * self.h * np.einsum("nc,nc->n", dn, acc[:, :2])  # T_kᵀ row θ
+            out.append(f)
+        fD = np.zeros_like(X)
+        fD[:, :3] = Xdd[:, :3]
+        fD[:, 2] += g
+        return out[0], out[1], fD
+
+    def _jt(self, X: F64, q: F64, forces: F64) -> F64:
+        """Jᵀ f = J_q J_x⁻ᵀ f for stacked forces (n, 4, m) → torques (n, 4, m)."""
+        Jx, Jq = self.kin.jacobians(X, q)
+        y = np.linalg.solve(np.swapaxes(Jx, 1, 2), forces)
+        return np.diagonal(Jq, axis1=1, axis2=2)[..., None] * y
+
+    @staticmethod
+    def _batch(*arrays: ArrayLike) -> tuple[list[F64], bool]:
+        out = []
+        single = False
+        for k, a in enumerate(arrays):
+            b, single_k = _as_batch(a, f"argument {k}")
+            out.append(b)
+            single = single or single_k
+        n = {a.shape[0] for a in out}
+        if len(n) != 1:
+            raise ValueError(f"all arrays need the same number of samples, got {sorted(n)}")
+        return out, single
+
+    # ---- public API ----------------------------------------------------------------------------
+
+    def regressor(
+        self,
+        X: ArrayLike,
+        Xd: ArrayLike,
+        Xdd: ArrayLike,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+    ) -> F64:
+        """W of (3.32): τ = W χ (no payload), χ = (i_act, m'_1, m'_2, g(L_G m4 + L m5), f_s, f_v).
+
+        Args:
+            X, Xd, Xdd: pose (x, y, z, θ) [m, rad], its velocity and acceleration, (n, 4).
+            q, qd, qdd: joint angles [rad], speeds [rad/s], accelerations [rad/s²], (n, 4).
+
+        Returns:
+            W, shape (n, 4, 6) (or (4, 6) for single samples).
+        """
+        (X, Xd, Xdd, q, qd, qdd), single = self._batch(X, Xd, Xdd, q, qd, qdd)
+        fA, fB, _ = self._point_forces(X, Xd, Xdd)
+        tA_tB = self._jt(X, q, np.stack([fA, fB], axis=-1))
+        W = np.stack([qdd, tA_tB[..., 0], tA_tB[..., 1], -np.cos(q), np.sign(qd), qd], axis=-1)
+        return W[0] if single else W
+
+    def torques(
+        self,
+        X: ArrayLike,
+        Xd: ArrayLike,
+        Xdd: ArrayLike,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        payload: Payload | None = None,
+    ) -> F64:
+        """Motor torques τ [N·m] at the arms (3.30)/(3.53) for a motion given on both sides.
+
+        Args: as ``regressor``; payload defaults to the configured one.
+
+        Returns:
+            τ, shape (n, 4) (or (4,)).
+        """
+        (X, Xd, Xdd, q, qd, qdd), single = self._batch(X, Xd, Xdd, q, qd, qdd)
+        p = self.params
+        pay = self.config.payload if payload is None else payload
+        fA, fB, fD = self._point_forces(X, Xd, Xdd)
+        f_plate = p.m1 * fA + p.m2 * fB + pay.mass * fD
+        f_plate[:, 3] += self.rho2 * pay.inertia * Xdd[:, 3]
+        tau = self._jt(X, q, f_plate[..., None])[..., 0]
+        tau += p.i_act * qdd - np.cos(q) * p.gravity_moment + p.f_s * np.sign(qd) + p.f_v * qd
+        return tau[0] if single else tau
+
+    def payload_torques(
+        self, X: ArrayLike, Xd: ArrayLike, Xdd: ArrayLike, q: ArrayLike, payload: Payload
+    ) -> F64:
+        """The payload's share of the torques [N·m], (n, 4): Jᵀ [m_p (D̈ − g⃗); ρ² i_p θ̈]."""
+        (X, Xd, Xdd, q), single = self._batch(X, Xd, Xdd, q)
+        _, _, fD = self._point_forces(X, Xd, Xdd)
+        f = payload.mass * fD
+        f[:, 3] += self.rho2 * payload.inertia * Xdd[:, 3]
+        tau = self._jt(X, q, f[..., None])[..., 0]
+        return tau[0] if single else tau
+
+    def torques_from_joint_motion(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        *,
+        seed: ArrayLike | None = None,
+        payload: Payload | None = None,
+    ) -> F64:
+        """Motor torques for a joint-space motion: DGM (batch), then Ẋ = J q̇, Ẍ = J q̈ + J̇ q̇."""
+        (q, qd, qdd), single = self._batch(q, qd, qdd)
+        X = self.kin.pose_from_joints(q, seed=seed)
+        Xd, Xdd = self.kin.pose_acceleration(X, q, qd, qdd)
+        tau = self.torques(X, Xd, Xdd, q, qd, qdd, payload=payload)
+        return tau[0] if single else tau
+
+    def gravity_torques(self, X: ArrayLike, q: ArrayLike, payload: Payload | None = None) -> F64:
+        """Torques [N·m] that hold the robot at rest at (X, q) (no friction: q̇ = 0)."""
+        (Xb, qb), single = self._batch(X, q)
+        zero = np.zeros_like(Xb)
+        tau = self.torques(Xb, zero, zero, qb, zero, zero, payload=payload)  # sign(0) = 0
+        return tau[0] if single else tau
+
+    def energy(
+        self,
+        X: ArrayLike,
+        Xd: ArrayLike,
+        q: ArrayLike,
+        qd: ArrayLike,
+        payload: Payload | None = None,
+    ) -> F64:
+        """Kinetic + potential energy [J] of the point-mass model, shape (n,) (for power balance).
+
+        Arms: ½ i_act q̇² and −g(L_G m4 + L m5) sin q (zero at q = 0); plate points
+        ½ m |ṗ|² + m g z;
+        payload ½ m_p |Ḋ|² + m_p g z + ½ ρ² i_p θ̇².
+        """
+        (X, Xd, q, qd), _ = self._batch(X, Xd, q, qd)
+        p = self.params
+        pay = self.config.payload if payload is None else payload
+        s, c = np.sin(X[:, 3]), np.cos(X[:, 3])
+        E = np.sum(0.5 * p.i_act * qd**2 - p.gravity_moment * np.sin(q), axis=1)
+        for kappa, m in zip(self.kappa, (p.m1, p.m2), strict=True):
+            v = Xd[:, :3].copy()
+            v[:, 0] += kappa * self.h * (-c) * Xd[:, 3]
+            v[:, 1] += kappa * self.h * (-s) * Xd[:, 3]
+            E += 0.5 * m * np.sum(v**2, axis=1) + m * p.g * X[:, 2]
+        E += 0.5 * pay.mass * np.sum(Xd[:, :3] ** 2, axis=1) + pay.mass * p.g * X[:, 2]
+        E += 0.5 * self.rho2 * pay.inertia * Xd[:, 3] ** 2
+        return E

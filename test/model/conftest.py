@@ -1,0 +1,47 @@
+"""Shared model fixtures: the default robot with either plate, and random workspace poses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from par4_driver.config import RobotConfig, load_robot_config
+from par4_driver.kinematics import Kinematics
+from par4_driver.workspace import nominal_workspace_samples
+
+
+@pytest.fixture(scope="session")
+def default_config() -> RobotConfig:
+    return load_robot_config()
+
+
+@pytest.fixture(scope="session", params=["original", "symmetric"])
+def plate_config(request: pytest.FixtureRequest, default_config: RobotConfig) -> RobotConfig:
+    return default_config.with_plate(request.param)
+
+
+@pytest.fixture(scope="session")
+def kin(plate_config: RobotConfig) -> Kinematics:
+    return Kinematics(plate_config)
+
+
+def random_poses(config: RobotConfig, n: int, seed: int = 0) -> np.ndarray:
+    """n poses uniformly in the nominal cylinder (θ in its range), fixed seed."""
+    rng = np.random.default_rng(seed)
+    ws = config.workspace
+    r = ws.diameter / 2 * np.sqrt(rng.uniform(0, 1, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack(
+        [
+            r * np.cos(phi),
+            r * np.sin(phi),
+            rng.uniform(ws.z_min, ws.z_max, n),
+            rng.uniform(ws.theta_min, ws.theta_max, n),
+        ]
+    )
+
+
+@pytest.fixture(scope="session")
+def workspace_poses(plate_config: RobotConfig) -> np.ndarray:
+    """Random interior poses plus the boundary grid of the nominal workspace."""
+    return np.vstack([random_poses(plate_config, 3000), nominal_workspace_samples(plate_config)])

@@ -1,0 +1,185 @@
+"""IGM, DGM and velocity models: reference values, round trips, derivatives, bad input."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import random_poses
+
+from par4_driver.config import JointLimits, RobotConfig
+from par4_driver.errors import KinematicsError
+from par4_driver.kinematics import Kinematics
+
+# ROBOT_MODEL.md reference table (default parameters).
+REFERENCE = [
+    ("original", (0, 0, -0.6, 0), (-0.052661, -0.052661, 0.126934, 0.126934)),
+    ("original", (0.2, -0.1, -0.7, 0.3), (0.154633, 0.629343, 0.552809, -0.033092)),
+    ("symmetric", (0, 0, -0.6, 0), (0.033045, 0.033045, 0.033045, 0.033045)),
+    ("symmetric", (0.2, -0.1, -0.7, 0.3), (0.228428, 0.725312, 0.532774, -0.105604)),
+]
+
+
+@pytest.mark.parametrize(("plate", "pose", "joints"), REFERENCE)
+def test_reference_table(default_config: RobotConfig, plate, pose, joints) -> None:
+    kin = Kinematics(default_config.with_plate(plate))
+    np.testing.assert_allclose(kin.joints_from_pose(np.array(pose)), joints, atol=5e-7)
+    np.testing.assert_allclose(kin.pose_from_joints(np.array(joints)), pose, atol=2e-6)
+
+
+def test_igm_closes_every_chain(kin: Kinematics, workspace_poses) -> None:
+    q = kin.joints_from_pose(workspace_poses)
+    assert q.shape == workspace_poses.shape
+    assert np.max(kin.closure_residual(workspace_poses, q)) < 1e-12
+
+
+def test_igm_dgm_round_trip_whole_workspace(kin: Kinematics, workspace_poses) -> None:
+    q = kin.joints_from_pose(workspace_poses)
+    X = kin.pose_from_joints(q)  # batch, cold seed (mid-workspace)
+    assert np.max(np.abs(X - workspace_poses)) <= 1e-9
+    q2 = kin.joints_from_pose(X)
+    assert np.max(np.abs(q2 - q)) <= 1e-9
+
+
+def test_scalar_and_batch_dgm_agree_and_track(kin: Kinematics, plate_config) -> None:
+    X = random_poses(plate_config, 200, seed=3)
+    q = kin.joints_from_pose(X)
+    for k in range(200):
+        res = kin.dgm_one(q[k], X[k] + 1e-3)
+        assert res.residual <= kin.dgm_tolerance
+        assert res.iterations <= 4
+        np.testing.assert_allclose(res.pose, X[k], atol=1e-9)
+    cold = [kin.dgm_one(q[k], kin.home_pose).iterations for k in range(200)]
+    assert max(cold) <= 8
+
+
+def test_single_and_batch_shapes(kin: Kinematics) -> None:
+    X = np.array([0.1, 0.05, -0.6, 0.1])
+    q = kin.joints_from_pose(X)
+    assert q.shape == (4,)
+    assert kin.joints_from_pose(X[None]).shape == (1, 4)
+    assert kin.pose_from_joints(q).shape == (4,)
+    assert kin.jacobian(X, q).shape == (4, 4)
+    assert kin.jacobian(np.tile(X, (3, 1)), np.tile(q, (3, 1))).shape == (3, 4, 4)
+
+
+def test_jacobian_matches_finite_differences_of_dgm(kin: Kinematics, plate_config) -> None:
+    X = random_poses(plate_config, 30, seed=5)
+    q = kin.joints_from_pose(X)
+    J = kin.jacobian(X, q)
+    eps = 1e-6
+    for k in range(30):
+        Jfd = np.column_stack(
+            [
+                (
+                    kin.pose_from_joints(q[k] + eps * e, X[k])
+                    - kin.pose_from_joints(q[k] - eps * e, X[k])
+                )
+                / (2 * eps)
+                for e in np.eye(4)
+            ]
+        )
+        np.testing.assert_allclose(J[k], Jfd, atol=1e-6)
+
+
+def test_velocity_models_are_inverse(kin: Kinematics, plate_config) -> None:
+    rng = np.random.default_rng(7)
+    X = random_poses(plate_config, 100, seed=7)
+    q = kin.joints_from_pose(X)
+    qd = rng.normal(0, 5, (100, 4))
+    Xd = kin.pose_velocity(X, q, qd)
+    np.testing.assert_allclose(kin.joint_velocity(X, q, Xd), qd, atol=1e-9)
+
+
+def test_jdot_qdot_matches_finite_differences(kin: Kinematics, plate_config) -> None:
+    """Along q(t) = q0 + q̇ t (q̈ = 0), Ẍ = J̇ q̇ equals the second difference of the DGM."""
+    rng = np.random.default_rng(11)
+    X0 = random_poses(plate_config, 20, seed=11)
+    q0 = kin.joints_from_pose(X0)
+    qd = rng.normal(0, 3, (20, 4))
+
+    def second_difference(k: int, h: float) -> np.ndarray:
+        xp = kin.pose_from_joints(q0[k] + qd[k] * h, X0[k])
+        xm = kin.pose_from_joints(q0[k] - qd[k] * h, X0[k])
+        return (xp - 2 * X0[k] + xm) / h**2
+
+    for k in range(20):
+        # Richardson extrapolation removes the O(h²) truncation error of the second difference.
+        fd = (4 * second_difference(k, 1e-4) - second_difference(k, 2e-4)) / 3
+        np.testing.assert_allclose(kin.jdot_qdot(X0[k], q0[k], qd[k]), fd, atol=2e-4, rtol=1e-5)
+
+
+def test_joint_acceleration_inverts_pose_acceleration(kin: Kinematics, plate_config) -> None:
+    rng = np.random.default_rng(13)
+    X = random_poses(plate_config, 50, seed=13)
+    q = kin.joints_from_pose(X)
+    qd, qdd = rng.normal(0, 5, (50, 4)), rng.normal(0, 300, (50, 4))
+    Xd, Xdd = kin.pose_acceleration(X, q, qd, qdd)
+    qd2, qdd2 = kin.joint_acceleration(X, q, Xd, Xdd)
+    np.testing.assert_allclose(qd2, qd, atol=1e-9)
+    np.testing.assert_allclose(qdd2, qdd, atol=1e-6)
+
+
+def test_tool_yaw_uses_rho_and_sign(kin: Kinematics) -> None:
+    assert kin.tool_yaw(0.25) == pytest.approx(-1.0)
+    assert kin.plate_angle(kin.tool_yaw(0.3)) == pytest.approx(0.3)
+
+
+def test_static_force_map_is_jacobian_transpose(kin: Kinematics) -> None:
+    X = np.array([0.1, -0.2, -0.65, 0.2])
+    q = kin.joints_from_pose(X)
+    f = np.array([3.0, -2.0, 10.0, 0.5])
+    tau = kin.joint_torques_from_wrench(X, q, f)
+    # virtual work: τ·δq = f·δX for any δq
+    dq = np.array([1e-3, -2e-3, 0.5e-3, 1e-3])
+    dX = kin.jacobian(X, q) @ dq
+    assert tau @ dq == pytest.approx(f @ dX, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("pose", "match"),
+    [
+        ([0.0, 0.0, float("nan"), 0.0], "non-finite"),
+        ([0.0, 0.0, -0.6], r"expected shape \(4,\) or \(n, 4\), got \(3,\)"),
+        ([[0.0, 0.0, -0.6, 0.0, 1.0]], r"got \(1, 5\)"),
+        ([1.5, 0.0, -0.6, 0.0], "unreachable: chain"),
+        ([0.0, 0.0, -1.25, 0.0], "unreachable"),
+    ],
+)
+def test_igm_rejects_bad_input(kin: Kinematics, pose, match) -> None:
+    with pytest.raises(KinematicsError, match=match):
+        kin.joints_from_pose(np.array(pose))
+
+
+def test_igm_limits_and_report(plate_config: RobotConfig) -> None:
+    tight = replace(plate_config, joint_limits=JointLimits(position_max=math.radians(60.0)))
+    kin = Kinematics(tight)
+    X = np.array([[0.0, 0.0, -1.15, 0.0], [0.0, 0.0, -0.6, 0.0], [0.6, 0.6, -0.5, 0.0]])
+    rep = kin.igm_report(X)
+    assert rep.reachable[:2].all()  # low pose closes ...
+    assert not rep.within_limits[0].any()  # ... but needs ~80 deg on every joint
+    assert rep.ok.tolist() == [False, True, False]
+    assert rep.reachable[2].tolist() == [True, False, True, False]  # per-chain report
+    assert np.isnan(rep.q[2, 1])
+    with pytest.raises(
+        KinematicsError,
+        match=r"needs joint_1 = [78]\d\.\d+ deg, outside the limits \[-100.0, 60.0\]",
+    ):
+        kin.joints_from_pose(X[0])
+    np.testing.assert_array_equal(kin.joints_from_pose(X[0], check_limits=False), rep.q[0])
+    with pytest.raises(KinematicsError, match=r"sample 2\) is unreachable: chain 2"):
+        kin.joints_from_pose(X)
+
+
+def test_dgm_rejects_bad_input_and_non_convergence(kin: Kinematics) -> None:
+    with pytest.raises(KinematicsError, match="non-finite"):
+        kin.pose_from_joints(np.array([0.1, np.nan, 0.1, 0.1]))
+    with pytest.raises(KinematicsError, match="expected shape"):
+        kin.pose_from_joints(np.zeros(3))
+    # joints no plate can close (arms folded opposite ways): never a pose that violates closure
+    with pytest.raises(KinematicsError, match=r"did not converge|assembly mode"):
+        kin.pose_from_joints(np.array([-1.5, 1.5, -1.5, 1.5]))
+    with pytest.raises(KinematicsError, match=r"did not converge|assembly mode"):
+        kin.pose_from_joints(np.array([[-1.5, 1.5, -1.5, 1.5], [0.1, 0.1, 0.1, 0.1]]))
