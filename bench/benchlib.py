@@ -20,7 +20,12 @@ def report(
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
     print(f"\n## {name}")
     for k, row in enumerate(cells):
-        print("  ".join(c.rjust(w) if k else c.ljust(w) for c, w in zip(row, widths, strict=True)))
+        print(
+            "  ".join(
+                c.ljust(w) if i == 0 else c.rjust(w)
+                for i, (c, w) in enumerate(zip(row, widths, strict=True))
+            )
+        )
         if k == 0:
             print("  ".join("-" * w for w in widths))
     RESULTS.mkdir(exist_ok=True)

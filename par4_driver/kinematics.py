@@ -90,7 +90,7 @@ class Kinematics:
         dgm_max_iterations: Newton iterations before the DGM reports non-convergence.
     """
 
-    # Elbow-out working mode: q = φ + arccos(−K/ρ) (2.42), equivalently J_q[i, i] < 0.
+    # Elbow-out working mode: the root t = (K + J)/(√Δ − I) of (2.41), equivalently J_q[i, i] < 0.
     BRANCH = 1.0
 
     def __init__(
@@ -113,13 +113,18 @@ class Kinematics:
         ws = config.workspace
         self.home_pose = np.array([0.0, 0.0, 0.5 * (ws.z_min + ws.z_max), 0.0])
         # Plain-float copies for the scalar DGM fast path (no numpy overhead per operation).
-        self._Px = [float(v) for v in self.P[:, 0]]
-        self._Py = [float(v) for v in self.P[:, 1]]
         self._wx = [float(v) for v in self.w[:, 0]]
         self._wy = [float(v) for v in self.w[:, 1]]
         self._kh = [float(v) * self.h for v in self.k]
-        self._ex = [float(v) for v in self.e[:, 0]]
-        self._ey = [float(v) for v in self.e[:, 1]]
+        self._dgm_cx = (self.P[:, 0] - self.e[:, 0]).tolist()  # P_i − e_i
+        self._dgm_cy = (self.P[:, 1] - self.e[:, 1]).tolist()
+        self._dgm_lwx = [float(v) for v in self.L * self.w[:, 0]]
+        self._dgm_lwy = [float(v) for v in self.L * self.w[:, 1]]
+        # IGM constants: P_i − e_i and the arm directions, shape (4,).
+        self._igm_cx = np.array(self._dgm_cx)
+        self._igm_cy = np.array(self._dgm_cy)
+        self._igm_wx = 2.0 * self.L * self.w[:, 0]
+        self._igm_wy = 2.0 * self.L * self.w[:, 1]
 
     # ---- points --------------------------------------------------------------------------------
 
@@ -154,14 +159,28 @@ class Kinematics:
     # ---- IGM -----------------------------------------------------------------------------------
 
     def _igm_terms(self, Xb: F64) -> tuple[F64, F64, F64]:
-        """I_i, J_i, K_i of (2.39)–(2.40) for poses (n, 4); each (n, 4)."""
+        """I_i, J_i, K_i of (2.39)–(2.40) for poses (n, 4): I (n, 1), J and K (n, 4).
+
+        I sin q + J cos q + K = 0 is ‖A_i − B_i‖² = l² with d = P_i − B_i: I = −2L d_z,
+        J = 2L d·w_i, K = ‖d‖² + L² − l².
+        """
+        z = Xb[:, 2:3]
         s, c = np.sin(Xb[:, 3:4]), np.cos(Xb[:, 3:4])
-        dx = self.P[:, 0] - (Xb[:, 0:1] - self.k * self.h * s + self.e[:, 0])  # (P_i − B_i)
-        dy = self.P[:, 1] - (Xb[:, 1:2] + self.k * self.h * c + self.e[:, 1])
-        dz = -Xb[:, 2:3]
-        I = np.broadcast_to(-2.0 * self.L * dz, dx.shape)
-        J = 2.0 * self.L * (dx * self.w[:, 0] + dy * self.w[:, 1])
-        K = dx * dx + dy * dy + dz * dz + (self.L**2 - self.l**2)
+        kh = self.k * self.h
+        dx = kh * s
+        dx += self._igm_cx
+        dx -= Xb[:, 0:1]
+        dy = kh * c
+        np.subtract(self._igm_cy, dy, out=dy)
+        dy -= Xb[:, 1:2]
+        I = (2.0 * self.L) * z
+        J = dx * self._igm_wx  # _igm_w* hold 2L w_i
+        J += dy * self._igm_wy
+        dx *= dx
+        dy *= dy
+        K = dx
+        K += dy
+        K += z * z + (self.L**2 - self.l**2)
         return I, J, K
 
     def igm_report(self, X: ArrayLike) -> IgmReport:
@@ -176,17 +195,18 @@ class Kinematics:
         Xb, _ = _as_batch(X, "pose")
         _check_finite(Xb, "pose")
         I, J, K = self._igm_terms(Xb)
-        rho = np.hypot(I, J)
+        rho2 = I * I + J * J
+        disc = rho2 - K * K  # Δ of (2.41)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = -K / rho
-        disc = 1.0 - ratio * ratio
-        reachable = disc >= 0.0
-        # I sin q + J cos q = ρ cos(q − φ), φ = atan2(I, J): q = φ ± arccos(−K/ρ)  (2.42)
-        q = np.arctan2(I, J) + self.BRANCH * np.arccos(np.clip(ratio, -1.0, 1.0))
-        q = (q + np.pi) % (2.0 * np.pi) - np.pi
-        q = np.where(reachable, q, np.nan)
+            # Elbow-out root of (K − J) t² + 2I t + (K + J) = 0 (2.41)–(2.42), written as
+            # t = (K + J) / (√Δ − I): the denominator is > 0 whenever the plate is below the
+            # motor plane (I = 2Lz < 0), so no division by zero inside the workspace.
+            q = 2.0 * np.arctan((K + J) / (np.sqrt(disc) - I))
+            norm_disc = disc / rho2
+        reachable = (disc >= 0.0) & np.isfinite(q)
+        q[~reachable] = np.nan
         within = reachable & (q >= self.q_min) & (q <= self.q_max)
-        return IgmReport(q=q, reachable=reachable, within_limits=within, discriminant=disc)
+        return IgmReport(q=q, reachable=reachable, within_limits=within, discriminant=norm_disc)
 
     def joints_from_pose(self, X: ArrayLike, *, check_limits: bool = True) -> F64:
         """IGM (2.39)–(2.42): joint angles [rad] for poses X (x, y, z, θ) [m, rad], base frame.
@@ -377,25 +397,38 @@ class Kinematics:
 
         Pure-float code: at this size numpy's per-call overhead would dominate.
         """
-        qs = [float(v) for v in q]
-        x, y, z, t = (float(v) for v in seed)
-        if len(qs) != 4 or not all(map(math.isfinite, (*qs, x, y, z, t))):
-            raise KinematicsError(
-                f"joints {list(q)} / seed {list(seed)}: need 4 finite values each"
-            )
+        qs = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
+        sd = seed.tolist() if isinstance(seed, np.ndarray) else [float(v) for v in seed]
+        if len(qs) != 4 or len(sd) != 4:
+            raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 values each")
+        x, y, z, t = sd
+        if not all(map(math.isfinite, qs + sd)):
+            raise KinematicsError(f"joints {qs} / seed {sd}: non-finite value")
         L, l2, inv2l = self.L, self.l * self.l, 0.5 / self.l
-        Px, Py, wx, wy = self._Px, self._Py, self._wx, self._wy
-        kh, ex, ey = self._kh, self._ex, self._ey
-        sq = [math.sin(v) for v in qs]
-        cq = [math.cos(v) for v in qs]
-        # Arm tips are fixed during the iterations; fold the plate offsets e_i into them.
-        ax = [Px[i] + L * cq[i] * wx[i] - ex[i] for i in range(4)]
-        ay = [Py[i] + L * cq[i] * wy[i] - ey[i] for i in range(4)]
-        az = [-L * sq[i] for i in range(4)]
-        ax0, ax1, ax2, ax3 = ax
-        ay0, ay1, ay2, ay3 = ay
-        az0, az1, az2, az3 = az
-        kh0, kh1, kh2, kh3 = kh
+        wx, wy = self._wx, self._wy
+        q0, q1, q2, q3 = qs
+        sq = [math.sin(q0), math.sin(q1), math.sin(q2), math.sin(q3)]
+        cq = [math.cos(q0), math.cos(q1), math.cos(q2), math.cos(q3)]
+        # Arm tips are fixed during the iterations; the plate offsets e_i are folded in
+        # (_dgm_c* = P_i − e_i, _dgm_lw* = L w_i).
+        cx0, cx1, cx2, cx3 = self._dgm_cx
+        cy0, cy1, cy2, cy3 = self._dgm_cy
+        lx0, lx1, lx2, lx3 = self._dgm_lwx
+        ly0, ly1, ly2, ly3 = self._dgm_lwy
+        ax0, ax1, ax2, ax3 = (
+            cx0 + lx0 * cq[0],
+            cx1 + lx1 * cq[1],
+            cx2 + lx2 * cq[2],
+            cx3 + lx3 * cq[3],
+        )
+        ay0, ay1, ay2, ay3 = (
+            cy0 + ly0 * cq[0],
+            cy1 + ly1 * cq[1],
+            cy2 + ly2 * cq[2],
+            cy3 + ly3 * cq[3],
+        )
+        az0, az1, az2, az3 = -L * sq[0], -L * sq[1], -L * sq[2], -L * sq[3]
+        kh0, kh1, kh2, kh3 = self._kh
         tol2l = self.dgm_tolerance / inv2l
         for it in range(self.dgm_max_iterations + 1):
             st, ct = math.sin(t), math.cos(t)
