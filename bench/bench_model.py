@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from benchlib import report, timeit  # bench/ is on sys.path: scripts run from this folder
 from scipy.optimize import root
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import report, timeit  # noqa: E402
-
-from par4_driver.config import load_robot_config  # noqa: E402
-from par4_driver.dynamics import Dynamics  # noqa: E402
-from par4_driver.kinematics import Kinematics  # noqa: E402
+from par4_driver.config import load_robot_config
+from par4_driver.dynamics import Dynamics
+from par4_driver.kinematics import Kinematics
 
 
 def random_poses(config, n: int, seed: int = 0) -> np.ndarray:
