@@ -1,0 +1,395 @@
+"""Geometric paths for pick-and-place: lines, clothoid-pair corners, the half ellipse.
+
+A path maps its parameter s ∈ [0, length] to the tool point p(s) [m] in the base frame and the
+plate angle θ(s) [rad]. Lines and clothoids are parametrised by arc length (|p'| = 1, p'' is the
+curvature vector); the half ellipse uses Codourey's approximation (4.7), where s is the arc length
+of the projected circle and |p'| ≠ 1 — exactly what the thesis's baseline does.
+
+Every evaluation is vectorised: ``evaluate(s)`` takes s of shape (n,) and returns arrays (n, 3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import fresnel
+
+from par4_driver.errors import PlanningError
+
+__all__ = [
+    "ClothoidCorner",
+    "CompositePath",
+    "HalfEllipse",
+    "Line",
+    "PathSample",
+    "clothoid_series",
+    "cycle_path",
+    "half_ellipse_path",
+]
+
+F64 = NDArray[np.float64]
+_EPS = 1e-12
+
+
+@dataclass(frozen=True, slots=True)
+class PathSample:
+    """Path derivatives w.r.t. s at n parameters (arrays (n, 3) for p, (n,) for θ)."""
+
+    s: F64
+    p: F64
+    dp: F64
+    ddp: F64
+    dddp: F64
+    theta: F64
+    dtheta: F64
+    ddtheta: F64
+    dddtheta: F64
+
+    @property
+    def curvature(self) -> F64:
+        """|p''| [1/m] (the curvature κ for arc-length segments)."""
+        return np.linalg.norm(self.ddp, axis=1)
+
+
+class Line:
+    """Straight segment from ``a`` to ``b`` [m], arc-length parametrised."""
+
+    def __init__(self, a: ArrayLike, b: ArrayLike) -> None:
+        self.a = np.asarray(a, dtype=float)
+        self.b = np.asarray(b, dtype=float)
+        d = self.b - self.a
+        self.length = float(np.linalg.norm(d))
+        self.t = d / self.length if self.length > _EPS else np.zeros(3)
+
+    def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
+        """p, p', p'', p''' at local arc lengths u (n,)."""
+        p = self.a + u[:, None] * self.t
+        z = np.zeros_like(p)
+        return p, np.broadcast_to(self.t, p.shape).copy(), z, z.copy()
+
+
+class ClothoidCorner:
+    """Two symmetric clothoids joining line directions d1 → d2 at vertex V (§4.1.3.1).
+
+    Curvature grows linearly from 0 to κ_max over the first clothoid (tangent turning by Δ/2,
+    λ = Δ/4 ... here λ = π/4 for a right angle) and back to 0 over the second (4.8)–(4.15). The
+    corner starts ``size`` before V on the incoming line and ends ``size`` after it on the
+    outgoing line (h2 of (4.14), the tangent length T = X₁ + Y₁ tan(Δ/2)). Positions use the exact
+    Fresnel integrals (``scipy.special.fresnel``); ``clothoid_series`` is the thesis's series.
+    """
+
+    def __init__(self, vertex: ArrayLike, d1: ArrayLike, d2: ArrayLike, size: float) -> None:
+        self.vertex = np.asarray(vertex, dtype=float)
+        e1 = np.asarray(d1, dtype=float) / np.linalg.norm(d1)
+        d2 = np.asarray(d2, dtype=float) / np.linalg.norm(d2)
+        cosd = float(np.clip(e1 @ d2, -1.0, 1.0))
+        self.deflection = math.acos(cosd)  # Δ, angle between the two lines
+        if not (1e-6 < self.deflection < math.pi - 1e-6):
+            raise PlanningError(
+                f"clothoid corner: deflection {math.degrees(self.deflection):.3f} deg must be in "
+                "(0, 180) deg"
+            )
+        if size <= _EPS:
+            raise PlanningError(f"clothoid corner: size {size} m must be > 0")
+        e2 = d2 - cosd * e1
+        e2 /= np.linalg.norm(e2)
+        self.e1, self.e2, self.d2 = e1, e2, d2
+        half = self.deflection / 2
+        self.u_end = math.sqrt(2 * half / math.pi)  # Fresnel argument where the tangent turns Δ/2
+        S1, C1 = fresnel(self.u_end)
+        # In units of the scale c = A√π: X1 = c C(u), Y1 = c S(u), clothoid length Lc = c u.
+        self.scale = size / (C1 + S1 * math.tan(half))
+        self.half_length = self.scale * self.u_end
+        self.length = 2 * self.half_length
+        self.size = size
+        self.kappa_max = 2 * half / self.half_length  # κ = σ / A², A² = Lc² / Δ... = 2(Δ/2)/Lc
+        self.start = self.vertex - size * e1
+        self.end = self.vertex + size * d2
+        self._mid_local = np.array([self.scale * C1, self.scale * S1])
+
+    @property
+    def min_radius(self) -> float:
+        """Smallest radius of curvature [m], at the junction of the two clothoids."""
+        return 1.0 / self.kappa_max
+
+    def _half(self, sigma: F64) -> tuple[F64, ...]:
+        """Local 2-D p, p', p'', p''' of the first clothoid at arc length σ ∈ [0, Lc]."""
+        u = sigma / self.scale
+        S, C = fresnel(u)
+        phi = 0.5 * math.pi * u * u  # tangent angle
+        k = self.kappa_max * sigma / self.half_length  # curvature, linear in σ
+        dk = self.kappa_max / self.half_length
+        c, s = np.cos(phi), np.sin(phi)
+        p = self.scale * np.stack([C, S], 1)
+        t = np.stack([c, s], 1)
+        n = np.stack([-s, c], 1)
+        dp = t
+        ddp = k[:, None] * n
+        dddp = dk * n - (k * k)[:, None] * t
+        return p, dp, ddp, dddp
+
+    def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
+        """p, p', p'', p''' at local arc lengths u ∈ [0, length] (n,)."""
+        first = u <= self.half_length
+        out = [np.empty((u.size, 2)) for _ in range(4)]
+        if np.any(first):
+            for o, v in zip(out, self._half(u[first]), strict=True):
+                o[first] = v
+        if np.any(~first):
+            # Second clothoid: mirror of the first about the corner's symmetry axis, traversed
+            # backwards from the end. Local frame: start at origin, x along e1, y along e2.
+            sig = self.length - u[~first]
+            p, dp, ddp, dddp = self._half(sig)
+            R = self._mirror
+            end = self._end_local
+            out[0][~first] = end + p @ R.T
+            out[1][~first] = -(dp @ R.T)
+            out[2][~first] = ddp @ R.T
+            out[3][~first] = -(dddp @ R.T)
+        basis = np.stack([self.e1, self.e2])  # (2, 3)
+        p3 = self.start + out[0] @ basis
+        return p3, out[1] @ basis, out[2] @ basis, out[3] @ basis
+
+    @property
+    def _end_local(self) -> F64:
+        d = self.d2 @ np.stack([self.e1, self.e2]).T  # (cos Δ, sin Δ)
+        return np.array([self.size, 0.0]) + self.size * d
+
+    @property
+    def _mirror(self) -> F64:
+        """Reflection mapping the first clothoid (from the start) onto the second (from the end)."""
+        # Reflection across the line through the origin at angle (π + Δ)/2 ... composed so that
+        # the incoming direction e1 maps to the reversed outgoing direction −d2.
+        ang = self.deflection
+        # reflection matrix across a line at angle β: [[cos2β, sin2β], [sin2β, −cos2β]]
+        two_beta = math.pi + ang
+        return np.array(
+            [[math.cos(two_beta), math.sin(two_beta)], [math.sin(two_beta), -math.cos(two_beta)]]
+        )
+
+
+class HalfEllipse:
+    """Codourey's half ellipse (4.6)–(4.7) from ``a`` to ``b`` [m], height η above their middle.
+
+    Parameter s ∈ [0, d] with d ≈ π √((λ² + η²)/2) (4.6); the point at s is the ellipse point at
+    angle φ = π s / d (projection of the circle's arc length (4.7)).
+    """
+
+    def __init__(self, a: ArrayLike, b: ArrayLike, height: float) -> None:
+        self.a = np.asarray(a, dtype=float)
+        self.b = np.asarray(b, dtype=float)
+        self.centre = 0.5 * (self.a + self.b)
+        axis = self.b - self.a
+        self.lam = float(np.linalg.norm(axis)) / 2  # λ, half the chord
+        if self.lam <= _EPS or height <= _EPS:
+            raise PlanningError("half ellipse: chord and height must be > 0")
+        self.ex = -axis / (2 * self.lam)  # φ = 0 at a: centre + λ ex = a
+        self.eta = height
+        self.ez = np.array([0.0, 0.0, 1.0])
+        self.length = math.pi * math.sqrt(0.5 * (self.lam**2 + self.eta**2))  # (4.6)
+
+    def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
+        """p, p', p'', p''' at parameters u ∈ [0, d] (n,) (derivatives w.r.t. u)."""
+        w = math.pi / self.length
+        phi = w * u
+        c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+        lx, hz = self.lam * self.ex, self.eta * self.ez
+        p = self.centre + c * lx + s * hz
+        dp = w * (-s * lx + c * hz)
+        ddp = -(w**2) * (c * lx + s * hz)
+        dddp = w**3 * (s * lx - c * hz)
+        return p, dp, ddp, dddp
+
+
+Segment = Line | ClothoidCorner | HalfEllipse
+
+
+@dataclass(frozen=True)
+class CompositePath:
+    """Segments joined end to end, with the plate angle blended along the same parameter.
+
+    θ(s) = θ0 + Δθ b(s/S) with the quintic smoothstep b(u) = 10u³ − 15u⁴ + 6u⁵ (zero slope and
+    curvature at both ends, so θ starts and stops with the motion).
+    """
+
+    segments: tuple[Segment, ...]
+    theta_start: float = 0.0
+    theta_end: float = 0.0
+    corners: tuple[float, ...] = field(default=())  # s of each corner apex (max curvature)
+
+    @property
+    def length(self) -> float:
+        """Total parameter length S [m]."""
+        return float(sum(seg.length for seg in self.segments))
+
+    @property
+    def start(self) -> F64:
+        return self.evaluate(np.array([0.0])).p[0]
+
+    @property
+    def end(self) -> F64:
+        return self.evaluate(np.array([self.length])).p[0]
+
+    def evaluate(self, s: ArrayLike) -> PathSample:
+        """Evaluate p, its s-derivatives and θ at parameters s (clipped to [0, S])."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.length)
+        n = s.size
+        p, dp, ddp, dddp = (np.zeros((n, 3)) for _ in range(4))
+        start = 0.0
+        lengths = [seg.length for seg in self.segments]
+        for k, (seg, L) in enumerate(zip(self.segments, lengths, strict=True)):
+            last = k == len(self.segments) - 1
+            sel = (s >= start) & ((s < start + L) if not last else (s <= start + L + 1e-15))
+            if np.any(sel):
+                vals = seg.evaluate(np.clip(s[sel] - start, 0.0, L))
+                for arr, v in zip((p, dp, ddp, dddp), vals, strict=True):
+                    arr[sel] = v
+            start += L
+        S = max(self.length, _EPS)
+        u = s / S
+        d = self.theta_end - self.theta_start
+        b = u**3 * (10 - 15 * u + 6 * u * u)
+        db = 30 * u * u * (1 - u) ** 2 / S
+        ddb = 60 * u * (1 - u) * (1 - 2 * u) / S**2
+        dddb = 60 * (1 - 6 * u + 6 * u * u) / S**3
+        return PathSample(s, p, dp, ddp, dddp, self.theta_start + d * b, d * db, d * ddb, d * dddb)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def plate_angle_change(
+    yaw_start: float,
+    yaw_end: float,
+    yaw_gain: float,
+    theta_start: float,
+    theta_range: tuple[float, float],
+) -> float:
+    """Plate-angle change Δθ [rad] for the shortest tool turn that keeps θ within its range.
+
+    The tool yaw ψ = yaw_gain · θ is defined modulo 2π; candidates Δψ + 2πk are tried from the
+    smallest |Δψ| up; the first that ends inside ``theta_range`` wins.
+
+    Raises:
+        PlanningError: no candidate keeps θ in range.
+    """
+    dpsi = _wrap(yaw_end - yaw_start)
+    cands = sorted((dpsi + 2 * math.pi * k for k in range(-2, 3)), key=abs)
+    for cand in cands:
+        th = theta_start + cand / yaw_gain
+        if theta_range[0] - 1e-12 <= th <= theta_range[1] + 1e-12:
+            return cand / yaw_gain
+    raise PlanningError(
+        f"tool yaw {yaw_end:.4f} rad cannot be reached from plate angle {theta_start:.4f} rad "
+        f"within the plate range [{theta_range[0]:.4f}, {theta_range[1]:.4f}] rad"
+    )
+
+
+def cycle_path(
+    pick: ArrayLike,
+    place: ArrayLike,
+    *,
+    rise: float = 0.0,
+    corner: float = 0.025,
+    theta_start: float = 0.0,
+    theta_end: float = 0.0,
+    min_corner: float = 1e-4,
+) -> CompositePath:
+    """Pick-and-place path (§4.1.3.1): vertical rise, horizontal move, vertical descent.
+
+    The horizontal part runs at z_top = max(z_pick, z_place) + rise + corner; each 90° corner is
+    a clothoid pair of size ``corner`` (h2), shrunk when a segment is too short for it.
+
+    Args:
+        pick, place: tool points (x, y, z) [m], base frame.
+        rise: h1, straight vertical length before the corner [m] (at the higher end).
+        corner: h2, corner size [m] (vertical and horizontal extent of each clothoid pair).
+        theta_start, theta_end: plate angle at both ends [rad] (blended along s).
+        min_corner: below this corner size a corner is dropped (then the path is a single line).
+
+    Degenerate cases: coincident points → a zero-length path; same x, y → one vertical line;
+    very short horizontal moves → corners shrink to half the horizontal distance.
+    """
+    a = np.asarray(pick, dtype=float)
+    b = np.asarray(place, dtype=float)
+    if (
+        a.shape != (3,)
+        or b.shape != (3,)
+        or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)))
+    ):
+        raise PlanningError(f"cycle_path: pick {a} and place {b} must be finite (x, y, z) points")
+    if rise < 0 or corner < 0 or not (math.isfinite(rise) and math.isfinite(corner)):
+        raise PlanningError(f"cycle_path: rise {rise} and corner {corner} must be >= 0")
+    horiz = b[:2] - a[:2]
+    span = float(np.linalg.norm(horiz))
+    if span < 1e-9:
+        seg = Line(a, b)
+        return CompositePath((seg,), theta_start, theta_end)
+    z_top = max(a[2], b[2]) + rise + corner
+    v1 = np.array([a[0], a[1], z_top])
+    v2 = np.array([b[0], b[1], z_top])
+    up, down = z_top - a[2], z_top - b[2]
+    size = min(corner, up, down, span / 2)
+    h = np.array([horiz[0], horiz[1], 0.0]) / span
+    ez = np.array([0.0, 0.0, 1.0])
+    if size < min_corner:
+        # Too small for corners (rise and corner both ~0): straight line pick -> place.
+        return CompositePath((Line(a, b),), theta_start, theta_end)
+    c1 = ClothoidCorner(v1, ez, h, size)
+    c2 = ClothoidCorner(v2, h, -ez, size)
+    segs: list[Segment] = []
+    for seg in (Line(a, c1.start), c1, Line(c1.end, c2.start), c2, Line(c2.end, b)):
+        if seg.length > 1e-12:
+            segs.append(seg)
+    apexes = []
+    acc = 0.0
+    for seg in segs:
+        if isinstance(seg, ClothoidCorner):
+            apexes.append(acc + seg.half_length)
+        acc += seg.length
+    return CompositePath(tuple(segs), theta_start, theta_end, tuple(apexes))
+
+
+def half_ellipse_path(
+    pick: ArrayLike,
+    place: ArrayLike,
+    height: float,
+    *,
+    theta_start: float = 0.0,
+    theta_end: float = 0.0,
+) -> CompositePath:
+    """The half-ellipse baseline (Codourey 1991, (4.6)–(4.7)) between points at equal height."""
+    a = np.asarray(pick, dtype=float)
+    b = np.asarray(place, dtype=float)
+    if abs(a[2] - b[2]) > 1e-9:
+        raise PlanningError("half_ellipse_path: pick and place must be at the same height")
+    return CompositePath((HalfEllipse(a, b, height),), theta_start, theta_end)
+
+
+def clothoid_series(lam: ArrayLike, A: float, terms: int = 12) -> tuple[F64, F64]:
+    """Clothoid point at tangent angle λ by the thesis's series (4.13) (cross-check of Fresnel).
+
+    Returns (x, z) [m] in the clothoid's local frame for the constant A [m].
+    """
+    lam = np.asarray(lam, dtype=float)
+    x = np.zeros_like(lam)
+    z = np.zeros_like(lam)
+    for n in range(1, terms + 1):
+        sign = (-1) ** (n + 1)
+        x += (
+            sign
+            * A
+            * (2 * lam) ** (2 * n - 1.5)
+            / (2 ** (2 * n - 2) * (4 * n - 3) * math.factorial(2 * n - 2))
+        )
+        z += (
+            sign
+            * A
+            * (2 * lam) ** (2 * n - 0.5)
+            / (2 ** (2 * n - 1) * (4 * n - 1) * math.factorial(2 * n - 1))
+        )
+    return x, z

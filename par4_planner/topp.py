@@ -1,0 +1,447 @@
+"""Time-optimal time law along a path, under Cartesian acceleration (incl. centripetal), jerk,
+joint speed, joint acceleration and motor torque limits.
+
+Method (own forward/backward integration; why not ``toppra`` is below):
+
+1. Phase plane on a grid in s: at each node the admissible s̈ interval for path speed v comes from
+   - Cartesian: ‖p' s̈ + p'' v²‖ ≤ a_max (quadratic in s̈; p'' v² is the centripetal part),
+   - joints: |q'_i| v ≤ q̇_max and |q'_i s̈ + q''_i v²| ≤ q̈_max,
+   - torques: |A_i s̈ + B_i v² + F_i v + C_i| ≤ τ_max from the dynamic model with the payload
+     (C: gravity and dry friction f_s sign(q'_i); F = f_v q'_i).
+   A backward pass (maximal deceleration from the end) and a forward pass (maximal acceleration,
+   capped by the backward profile and the velocity limit curve) give the acceleration-limited
+   time-optimal profile (TOPP by numerical integration).
+2. Jerk: the profile's s(t) is passed through a moving average of width T_j = 2 a_max / j_max.
+   Averaging keeps |s̈| within the bounds it had and makes |s⃛| ≤ (max s̈ − min s̈)/T_j ≤ j_max;
+   the motion lasts exactly T_j longer. Because the averaged speed at a point mixes speeds of
+   nearby points, the limits are re-checked on the result, and the whole computation is repeated
+   with slightly derated limits until every constraint holds at every knot.
+
+Why not toppra: TOPP-RA handles first- and second-order constraints but no jerk bound, and takes
+the centripetal part of ‖a‖ ≤ a_max only through a linearisation; both are exact here, and the
+passes are cheap enough to plan a full cycle in a few milliseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from par4_driver.config import Payload, RobotConfig
+from par4_driver.dynamics import Dynamics
+from par4_driver.errors import PlanningError
+from par4_driver.kinematics import Kinematics
+
+from .paths import CompositePath
+from .timelaws import CubicLaw
+
+__all__ = ["PathConstraints", "ToppLimits", "time_optimal_law"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class ToppLimits:
+    """Limits for the time-optimal law (SI units; None = from the robot config)."""
+
+    a_max: float = 150.0
+    j_max: float = 1e5
+    joint_speed: float | None = None
+    joint_acceleration: float | None = None
+    torque: float | None = None
+
+
+@dataclass(frozen=True)
+class PathConstraints:
+    """Per-node coefficients of every constraint along the path (arrays over n nodes)."""
+
+    s: F64
+    cart_alpha: F64  # |p'|²
+    cart_beta: F64  # p'·p''
+    cart_gamma: F64  # |p''|²
+    rows_A: F64  # (n, m) linear rows |A a + B v² + F v + C| <= lim
+    rows_B: F64
+    rows_F: F64
+    rows_C: F64
+    rows_lim: F64  # (m,)
+    v_cap: F64  # joint-speed and Cartesian velocity limit curve
+    a_max: float
+    j_max: float
+    q_speed_per_v: F64  # max_i |q'_i| / q̇_max: joint-speed use per unit path speed
+
+    @classmethod
+    def build(
+        cls,
+        path: CompositePath,
+        config: RobotConfig,
+        limits: ToppLimits,
+        s: F64,
+        kin: Kinematics,
+        dyn: Dynamics,
+        payload: Payload | None = None,
+    ) -> PathConstraints:
+        e = path.evaluate(s)
+        X = np.column_stack([e.p, e.theta])
+        X1 = np.column_stack([e.dp, e.dtheta])
+        X2 = np.column_stack([e.ddp, e.ddtheta])
+        try:
+            q = kin.joints_from_pose(X)
+        except Exception as err:
+            raise PlanningError(f"time-optimal law: path leaves the workspace: {err}") from err
+        q1, q2 = kin.joint_acceleration(X, q, X1, X2)  # q' and q'' (ṡ = 1, s̈ = 0)
+        p = config.dynamics
+        zero = np.zeros_like(X)
+        sign = np.sign(q1)
+        C = dyn.torques(X, zero, zero, q, zero, zero, payload=payload) + p.f_s * sign
+        A = dyn.torques(X, zero, X1, q, zero, q1, payload=payload) - C + p.f_s * sign
+        B = dyn.torques(X, X1, X2, q, q1, q2, payload=payload) - C - p.f_v * q1
+        tau = limits.torque if limits.torque is not None else config.drives.torque_peak
+        qdd = (
+            limits.joint_acceleration
+            if limits.joint_acceleration is not None
+            else config.joint_limits.acceleration_max
+        )
+        qd = (
+            limits.joint_speed
+            if limits.joint_speed is not None
+            else min(config.joint_limits.velocity_max, config.drives.speed_max)
+        )
+        rows_A = np.hstack([A, q1])
+        rows_B = np.hstack([B, q2])
+        rows_F = np.hstack([p.f_v * q1, np.zeros_like(q1)])
+        rows_C = np.hstack([C, np.zeros_like(q1)])
+        lim = np.array([tau] * 4 + [qdd] * 4)
+        with np.errstate(divide="ignore"):
+            v_joint = np.min(qd / np.abs(q1), axis=1)
+        alpha = np.einsum("nc,nc->n", e.dp, e.dp)
+        beta = np.einsum("nc,nc->n", e.dp, e.ddp)
+        gamma = np.einsum("nc,nc->n", e.ddp, e.ddp)
+        # ‖a‖² ≥ (γ − β²/α) v⁴ whatever s̈: the pure centripetal cap
+        g_eff = np.maximum(gamma - beta * beta / alpha, 0.0)
+        with np.errstate(divide="ignore"):
+            v_cart = np.where(g_eff > 0, (limits.a_max**2 / g_eff) ** 0.25, np.inf)
+        # From rest to rest, v² ≤ a_max S anywhere on the path: no need to look higher.
+        v_cap = np.minimum(np.minimum(v_joint, v_cart), math.sqrt(limits.a_max * s[-1]))
+        out = cls(
+            s,
+            alpha,
+            beta,
+            gamma,
+            rows_A,
+            rows_B,
+            rows_F,
+            rows_C,
+            lim,
+            v_cap,
+            limits.a_max,
+            limits.j_max,
+            np.max(np.abs(q1), axis=1) / qd,
+        )
+        return out.with_torque_cap()
+
+    def accel_bounds(self, v: F64) -> tuple[F64, F64]:
+        """Feasible s̈ interval [lo, hi] at every node for path speeds v (n,) (vectorised)."""
+        v2 = v * v
+        D = (self.cart_beta * v2) ** 2 - self.cart_alpha * (
+            self.cart_gamma * v2 * v2 - self.a_max**2
+        )
+        sq = np.sqrt(np.maximum(D, 0.0))
+        lo = (-self.cart_beta * v2 - sq) / self.cart_alpha
+        hi = (-self.cart_beta * v2 + sq) / self.cart_alpha
+        lo = np.where(D < 0, np.inf, lo)
+        rest = self.rows_B * v2[:, None] + self.rows_F * v[:, None] + self.rows_C
+        A = self.rows_A
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = (self.rows_lim - rest) / A
+            dn = (-self.rows_lim - rest) / A
+        pos, neg = A > 1e-12, A < -1e-12
+        hi_r = np.where(pos, up, np.where(neg, dn, np.inf))
+        lo_r = np.where(pos, dn, np.where(neg, up, -np.inf))
+        flat = ~(pos | neg)
+        bad = np.any(flat & (np.abs(rest) > self.rows_lim), axis=1)
+        hi = np.minimum(hi, hi_r.min(axis=1))
+        lo = np.maximum(lo, lo_r.max(axis=1))
+        lo = np.where(bad, np.inf, lo)
+        return lo, hi
+
+    def reversed(self) -> PathConstraints:
+        """The constraints seen along the path run backwards (s' = S − s).
+
+        p' and s̈ change sign, p'' and v² do not: β and the rows' A flip sign. A backward
+        (maximal-deceleration) pass is then a forward pass over the reversed constraints.
+        """
+        S = self.s[-1]
+        r = slice(None, None, -1)
+        return PathConstraints(
+            S - self.s[r],
+            self.cart_alpha[r],
+            -self.cart_beta[r],
+            self.cart_gamma[r],
+            -self.rows_A[r],
+            self.rows_B[r],
+            self.rows_F[r],
+            self.rows_C[r],
+            self.rows_lim,
+            self.v_cap[r],
+            self.a_max,
+            self.j_max,
+            self.q_speed_per_v[r],
+        )
+
+    def max_accel_pass(self, cap: F64) -> F64:
+        """Integrate v_{k+1}² = v_k² + 2 h s̈_max from rest, capped by ``cap``; return v (n,).
+
+        s̈_max is taken at both ends of each interval (predictor-corrector) so the bound holds
+        over the whole step. Pure-float loop: it is sequential by nature.
+        """
+        al, be, ga = self.cart_alpha.tolist(), self.cart_beta.tolist(), self.cart_gamma.tolist()
+        h2 = (2.0 * np.diff(self.s)).tolist()
+        capl = cap.tolist()
+        amax2 = self.a_max**2
+        # Only rows that can bind somewhere (|A| a_max + |B| v² + |F| v + |C| > lim) are
+        # evaluated; from rest to rest, v² ≤ a_max S bounds the speed anywhere on the path.
+        # On a pick-and-place cycle that is usually none of them.
+        v_reach = math.sqrt(self.a_max * (self.s[-1] - self.s[0]))
+        vc = np.minimum(self.v_cap, v_reach)[:, None]
+        reach = (
+            np.abs(self.rows_A) * self.a_max
+            + np.abs(self.rows_B) * vc**2
+            + np.abs(self.rows_F) * vc
+            + np.abs(self.rows_C)
+        )
+        live = reach > self.rows_lim
+        rows: dict[int, list[tuple[float, float, float, float, float]]] = {
+            int(k): [
+                (
+                    float(self.rows_A[k, r]),
+                    float(self.rows_B[k, r]),
+                    float(self.rows_F[k, r]),
+                    float(self.rows_C[k, r]),
+                    float(self.rows_lim[r]),
+                )
+                for r in np.flatnonzero(live[k])
+            ]
+            for k in np.flatnonzero(live.any(axis=1))
+        }
+
+        def hi(k: int, v: float) -> float:
+            v2 = v * v
+            bv = be[k] * v2
+            D = bv * bv - al[k] * (ga[k] * v2 * v2 - amax2)
+            out = (-bv + math.sqrt(D)) / al[k] if D > 0.0 else -bv / al[k]
+            for A, B, F, C, lim in rows.get(k, ()):
+                rest = B * v2 + F * v + C
+                if A > 1e-12:
+                    out = min(out, (lim - rest) / A)
+                elif A < -1e-12:
+                    out = min(out, (-lim - rest) / A)
+            return out
+
+        n = len(capl)
+        v = [0.0] * n
+        vk = 0.0
+        for k in range(n - 1):
+            a = hi(k, vk)
+            vn2 = vk * vk + h2[k] * a
+            a_far = hi(k + 1, math.sqrt(vn2) if vn2 > 0.0 else 0.0)
+            if a_far < a:
+                vn2 = vk * vk + h2[k] * a_far
+            vk = math.sqrt(vn2) if vn2 > 0.0 else 0.0
+            if vk > capl[k + 1]:
+                vk = capl[k + 1]
+            v[k + 1] = vk
+        return np.array(v)
+
+    def derated(self, factor: float) -> PathConstraints:
+        """The same constraints with every limit scaled by ``factor`` ≤ 1."""
+        if factor >= 1.0:
+            return self
+        out = PathConstraints(
+            self.s,
+            self.cart_alpha,
+            self.cart_beta,
+            self.cart_gamma,
+            self.rows_A,
+            self.rows_B,
+            self.rows_F,
+            self.rows_C,
+            self.rows_lim * factor,
+            self.v_cap * factor,
+            self.a_max * factor,
+            self.j_max * factor,
+            self.q_speed_per_v,
+        )
+        return out.with_torque_cap()
+
+    def ratios(self, s: F64, v: F64, a: F64, j: F64, path: CompositePath) -> dict[str, F64]:
+        """Each constraint's use at samples (s, v, a, j) as a fraction of its limit (1 = at it).
+
+        The Cartesian acceleration uses the exact path derivatives at s (curvature peaks fall
+        between grid nodes); joint and torque coefficients, smooth in s, are interpolated.
+        """
+
+        def interp(arr: F64) -> F64:
+            if arr.ndim == 1:
+                return np.interp(s, self.s, arr)
+            return np.column_stack([np.interp(s, self.s, arr[:, i]) for i in range(arr.shape[1])])
+
+        e = path.evaluate(s)
+        v2 = v * v
+        acc = e.dp * a[:, None] + e.ddp * v2[:, None]
+        rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
+        rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
+        rows = np.abs(rows) / self.rows_lim
+        return {
+            "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
+            "torque": rows[:, :4].max(axis=1),
+            "joint acceleration": rows[:, 4:].max(axis=1),
+            "joint speed": v * interp(self.q_speed_per_v),
+            "path jerk": np.abs(j) / self.j_max,
+        }
+
+    def worst_violation(self, law: CubicLaw, path: CompositePath) -> float:
+        """Largest constraint use along ``law`` (checked at every break and mid-piece)."""
+        t = np.concatenate([law.t, 0.5 * (law.t[1:] + law.t[:-1])]) - law.t[0]
+        s, v, a, j = law.evaluate(t)
+        return float(max(np.max(r) for r in self.ratios(s, v, a, j, path).values()))
+
+    def with_torque_cap(self) -> PathConstraints:
+        """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
+        lo_v = np.zeros_like(self.v_cap)
+        hi_v = np.minimum(self.v_cap, 100.0)
+        lo0, hi0 = self.accel_bounds(hi_v)
+        ok = lo0 <= hi0 + 1e-9 * self.a_max
+        if np.all(ok):
+            return self
+        l0, h0 = self.accel_bounds(lo_v)
+        if np.any(l0 > h0):
+            k = int(np.argmax(l0 > h0))
+            raise PlanningError(
+                f"time-optimal law: infeasible at rest at s = {self.s[k]:.4f} m (gravity "
+                "torque beyond the limit?)"
+            )
+        for _ in range(40):
+            mid = 0.5 * (lo_v + hi_v)
+            l, h = self.accel_bounds(mid)
+            feas = l <= h
+            lo_v = np.where(feas, mid, lo_v)
+            hi_v = np.where(feas, hi_v, mid)
+        cap = np.where(ok, self.v_cap, lo_v)
+        return PathConstraints(
+            self.s,
+            self.cart_alpha,
+            self.cart_beta,
+            self.cart_gamma,
+            self.rows_A,
+            self.rows_B,
+            self.rows_F,
+            self.rows_C,
+            self.rows_lim,
+            cap,
+            self.a_max,
+            self.j_max,
+            self.q_speed_per_v,
+        )
+
+
+def _box_filtered(tk: F64, s: F64, v: F64, acc: F64, width: float) -> CubicLaw:
+    """Exact moving average of width T of the piecewise-constant-acceleration profile.
+
+    With s_f(t) = (1/T) ∫_{t−T}^{t} s: v_f = (s(t) − s(t−T))/T, a_f = (v(t) − v(t−T))/T and
+    s⃛_f = (a(t) − a(t−T))/T, so |s⃛_f| ≤ (max a − min a)/T. s_f is cubic between the breaks t_k
+    and t_k + T, so a piecewise-cubic law with those breaks represents it exactly.
+    """
+    n = tk.size
+    dtk = np.diff(tk)
+    # ∫ s dt on each interval (s quadratic in t): s_k h + v_k h²/2 + a h³/6
+    cum = np.concatenate([[0.0], np.cumsum(s[:-1] * dtk + v[:-1] * dtk**2 / 2 + acc * dtk**3 / 6)])
+    t_end, S = tk[-1], s[-1]
+
+    def state(t: F64) -> tuple[F64, F64, F64]:
+        """Unfiltered s, v and ∫s at times t (rest before 0 and after the end)."""
+        tc = np.clip(t, 0.0, t_end)
+        k = np.clip(np.searchsorted(tk, tc, side="right") - 1, 0, n - 2)
+        h = tc - tk[k]
+        a = acc[k]
+        sv = s[k] + v[k] * h + a * h * h / 2
+        vv = v[k] + a * h
+        integ = cum[k] + s[k] * h + v[k] * h * h / 2 + a * h**3 / 6
+        after = np.maximum(t - t_end, 0.0)
+        integ = integ + S * after
+        before = t < 0
+        return (
+            np.where(before, 0.0, sv),
+            np.where(before | (t > t_end), 0.0, vv),
+            np.where(before, 0.0, integ),
+        )
+
+    if width <= 0:
+        return CubicLaw(tk, s, v, np.concatenate([acc, [0.0]]), np.zeros(n - 1))
+    raw = np.sort(np.concatenate([tk, tk + width]))
+    knots = raw[np.concatenate([[True], np.diff(raw) > 1e-12])]
+    s1, v1, i1 = state(knots)
+    s0, v0, i0 = state(knots - width)
+    mid = 0.5 * (knots[1:] + knots[:-1])
+
+    def accel(t: F64) -> F64:
+        k = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, n - 2)
+        return np.where((t < 0) | (t > t_end), 0.0, acc[k])
+
+    jerk = (accel(mid) - accel(mid - width)) / width
+    return CubicLaw(knots, (i1 - i0) / width, (s1 - s0) / width, (v1 - v0) / width, jerk)
+
+
+def time_optimal_law(
+    path: CompositePath,
+    config: RobotConfig,
+    limits: ToppLimits = ToppLimits(),
+    *,
+    kin: Kinematics | None = None,
+    dyn: Dynamics | None = None,
+    payload: Payload | None = None,
+    ds: float = 2e-3,
+    max_rounds: int = 12,
+) -> CubicLaw:
+    """Time-optimal s(t) on ``path`` from rest to rest under ``limits`` (see module docstring).
+
+    Args:
+        ds: grid step in s [m].
+
+    Raises:
+        PlanningError: the path leaves the workspace, or no profile satisfies the limits.
+    """
+    kin = kin or Kinematics(config)
+    dyn = dyn or Dynamics(config, kin)
+    S = path.length
+    if S <= 1e-9:
+        raise PlanningError("time-optimal law: zero-length path (nothing to move)")
+    n = max(int(math.ceil(S / ds)), 40) + 1
+    s = np.linspace(0.0, S, n)
+    pc0 = PathConstraints.build(path, config, limits, s, kin, dyn, payload)
+    steps = np.diff(s)
+    T_j = 2.0 * limits.a_max / limits.j_max  # moving-average width [s]
+    derate = 0.99  # the box filter mixes nearby speeds: start with a little margin
+    for _ in range(max_rounds):
+        pc = pc0.derated(derate)
+        vb = pc.reversed().max_accel_pass(pc.v_cap[::-1])[::-1]  # maximal deceleration
+        v = pc.max_accel_pass(np.minimum(pc.v_cap, vb))
+        vm = v[:-1] + v[1:]
+        if np.any(vm <= 0):
+            k = int(np.argmax(vm <= 0))
+            raise PlanningError(
+                f"time-optimal law: the limits stop the motion at s = {s[k]:.4f} m of {S:.4f} m"
+            )
+        acc = (v[1:] ** 2 - v[:-1] ** 2) / (2 * steps)  # constant on each interval
+        tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
+        law = _box_filtered(tk, s, v, acc, T_j)
+        worst = pc0.worst_violation(law, path)
+        if worst <= 1.0:
+            return law
+        derate *= min(0.998, 1.0 / worst)
+    raise PlanningError(
+        f"time-optimal law: limits still exceeded by {100 * (worst - 1):.2f} % after "
+        f"{max_rounds} rounds of derating"
+    )
