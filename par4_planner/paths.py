@@ -74,8 +74,8 @@ class Line:
 class ClothoidCorner:
     """Two symmetric clothoids joining line directions d1 → d2 at vertex V (§4.1.3.1).
 
-    Curvature grows linearly from 0 to κ_max over the first clothoid (tangent turning by Δ/2,
-    λ = Δ/4 ... here λ = π/4 for a right angle) and back to 0 over the second (4.8)–(4.15). The
+    Curvature grows linearly from 0 to κ_max over the first clothoid (the tangent turns by Δ/2:
+    λ = π/4 for a right angle) and back to 0 over the second (4.8)–(4.15). The
     corner starts ``size`` before V on the incoming line and ends ``size`` after it on the
     outgoing line (h2 of (4.14), the tangent length T = X₁ + Y₁ tan(Δ/2)). Positions use the exact
     Fresnel integrals (``scipy.special.fresnel``); ``clothoid_series`` is the thesis's series.
@@ -105,7 +105,7 @@ class ClothoidCorner:
         self.half_length = self.scale * self.u_end
         self.length = 2 * self.half_length
         self.size = size
-        self.kappa_max = 2 * half / self.half_length  # κ = σ / A², A² = Lc² / Δ... = 2(Δ/2)/Lc
+        self.kappa_max = 2 * half / self.half_length  # κ = σ/A² with A² = Lc²/Δ (4.9)–(4.10)
         self.start = self.vertex - size * e1
         self.end = self.vertex + size * d2
         self._mid_local = np.array([self.scale * C1, self.scale * S1])
@@ -160,12 +160,13 @@ class ClothoidCorner:
 
     @property
     def _mirror(self) -> F64:
-        """Reflection mapping the first clothoid (from the start) onto the second (from the end)."""
-        # Reflection across the line through the origin at angle (π + Δ)/2 ... composed so that
-        # the incoming direction e1 maps to the reversed outgoing direction −d2.
-        ang = self.deflection
-        # reflection matrix across a line at angle β: [[cos2β, sin2β], [sin2β, −cos2β]]
-        two_beta = math.pi + ang
+        """Reflection mapping the first clothoid (from the start) onto the second (from the end).
+
+        The corner is symmetric about the line through V at angle β = (π + Δ)/2 (the bisector);
+        reflecting across it, [[cos 2β, sin 2β], [sin 2β, −cos 2β]], maps the start to the end
+        and the incoming direction e1 to the reversed outgoing direction −d2.
+        """
+        two_beta = math.pi + self.deflection
         return np.array(
             [[math.cos(two_beta), math.sin(two_beta)], [math.sin(two_beta), -math.cos(two_beta)]]
         )

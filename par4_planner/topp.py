@@ -14,8 +14,10 @@ Method (own forward/backward integration; why not ``toppra`` is below):
 2. Jerk: the profile's s(t) is passed through a moving average of width T_j = 2 a_max / j_max.
    Averaging keeps |s̈| within the bounds it had and makes |s⃛| ≤ (max s̈ − min s̈)/T_j ≤ j_max;
    the motion lasts exactly T_j longer. Because the averaged speed at a point mixes speeds of
-   nearby points, the limits are re-checked on the result, and the whole computation is repeated
-   with slightly derated limits until every constraint holds at every knot.
+   nearby points, the limits are re-checked on the result; where one is exceeded the speed cap is
+   lowered locally (over the distance the filter mixes) and the passes are run again, until every
+   constraint holds at every break of the result. The acceleration used is
+   min(a_max, (j_max √S / 2)^(2/3)), which minimises the filter's added time for short moves.
 
 Why not toppra: TOPP-RA handles first- and second-order constraints but no jerk bound, and takes
 the centripetal part of ‖a‖ ≤ a_max only through a linearisation; both are exact here, and the
@@ -29,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import minimum_filter1d
 
 from par4_driver.config import Payload, RobotConfig
 from par4_driver.dynamics import Dynamics
@@ -36,7 +39,7 @@ from par4_driver.errors import PlanningError
 from par4_driver.kinematics import Kinematics
 
 from .paths import CompositePath
-from .timelaws import CubicLaw
+from .timelaws import AdaptiveLaw, CubicLaw, TimeLaw
 
 __all__ = ["PathConstraints", "ToppLimits", "time_optimal_law"]
 
@@ -302,11 +305,18 @@ class PathConstraints:
             "path jerk": np.abs(j) / self.j_max,
         }
 
-    def worst_violation(self, law: CubicLaw, path: CompositePath) -> float:
-        """Largest constraint use along ``law`` (checked at every break and mid-piece)."""
-        t = np.concatenate([law.t, 0.5 * (law.t[1:] + law.t[:-1])]) - law.t[0]
+    def use_profile(self, law: TimeLaw, path: CompositePath) -> tuple[F64, F64]:
+        """(s, largest constraint use) at every break and mid-piece of ``law``.
+
+        Laws without breaks (``t``) are checked at 4000 evenly spaced times.
+        """
+        if isinstance(law, CubicLaw):
+            t = np.concatenate([law.t, 0.5 * (law.t[1:] + law.t[:-1])]) - law.t[0]
+        else:
+            t = np.linspace(0.0, law.duration, 4001)
         s, v, a, j = law.evaluate(t)
-        return float(max(np.max(r) for r in self.ratios(s, v, a, j, path).values()))
+        use = np.max(np.stack(list(self.ratios(s, v, a, j, path).values())), axis=0)
+        return s, use
 
     def with_torque_cap(self) -> PathConstraints:
         """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
@@ -404,11 +414,15 @@ def time_optimal_law(
     payload: Payload | None = None,
     ds: float = 2e-3,
     max_rounds: int = 12,
+    accel_fraction: float | None = None,
 ) -> CubicLaw:
     """Time-optimal s(t) on ``path`` from rest to rest under ``limits`` (see module docstring).
 
     Args:
         ds: grid step in s [m].
+        max_rounds: rounds of local speed-cap lowering before giving up.
+        accel_fraction: use this fraction of a_max (and of the other limits) instead of
+            searching for the fastest one.
 
     Raises:
         PlanningError: the path leaves the workspace, or no profile satisfies the limits.
@@ -418,16 +432,72 @@ def time_optimal_law(
     S = path.length
     if S <= 1e-9:
         raise PlanningError("time-optimal law: zero-length path (nothing to move)")
-    n = max(int(math.ceil(S / ds)), 40) + 1
+    n = max(math.ceil(S / ds), 40) + 1
     s = np.linspace(0.0, S, n)
     pc0 = PathConstraints.build(path, config, limits, s, kin, dyn, payload)
+    # The box filter adds its width T_j = 2 a/j_max to the motion. With a bang-bang profile of
+    # duration ≈ 2√(S/a), the total 2√(S/a) + 2a/j_max is smallest at a = (j_max √S / 2)^(2/3):
+    # for short moves or low jerk bounds, accelerating less is faster.
+    a_best = (limits.j_max * math.sqrt(S) / 2.0) ** (2.0 / 3.0)
+    fraction = min(0.99, a_best / limits.a_max) if accel_fraction is None else accel_fraction
+    best = _solve_at(pc0, path, fraction, limits.j_max, ds, max_rounds)
+    if accel_fraction is None:
+        # When the filter's added time is a sizeable part of the motion, accelerating less can
+        # be faster (corners make the optimum lower than the formula's): search downwards while
+        # the duration improves.
+        while 2.0 * fraction * limits.a_max / limits.j_max > 0.05 * best.duration:
+            fraction *= 0.8
+            try:
+                cand = _solve_at(pc0, path, fraction, limits.j_max, ds, max_rounds)
+            except PlanningError:
+                break
+            if cand.duration >= best.duration:
+                break
+            best = cand
+        # At low jerk bounds the filter's added time makes constant-jerk pulses faster: the
+        # adaptive law is a candidate too, when it meets every limit (checked the same way).
+        pulse = _pulse_candidate(path, pc0)
+        if pulse is not None and pulse.duration < best.duration:
+            _, use = pc0.use_profile(pulse, path)
+            if use.max() <= 1.0:
+                return pulse
+    return best
+
+
+def _pulse_candidate(path: CompositePath, pc: PathConstraints) -> TimeLaw | None:
+    """The adaptive constant-jerk law on ``path`` (v₂ = 0.95 √(a_max r_min)), or None."""
+    corners = [seg for seg in path.segments if hasattr(seg, "min_radius")]
+    S = path.length
+    try:
+        if not corners or not path.corners:
+            return AdaptiveLaw(S, 0.0, 0.0, 0.0, pc.a_max)
+        v2 = 0.95 * math.sqrt(pc.a_max * min(seg.min_radius for seg in corners))
+        return AdaptiveLaw(S, path.corners[0], S - path.corners[-1], v2, pc.a_max)
+    except PlanningError:
+        return None
+
+
+def _solve_at(
+    pc0: PathConstraints,
+    path: CompositePath,
+    fraction: float,
+    j_max: float,
+    ds: float,
+    max_rounds: int,
+) -> CubicLaw:
+    """The profile with accelerations scaled by ``fraction``, box-filtered for ``j_max``."""
+    s = pc0.s
+    n = s.size
+    S = float(s[-1])
     steps = np.diff(s)
-    T_j = 2.0 * limits.a_max / limits.j_max  # moving-average width [s]
-    derate = 0.99  # the box filter mixes nearby speeds: start with a little margin
+    pc = pc0.derated(fraction)
+    # |s̈| ≤ a_max·fraction, so |s⃛| ≤ j_max (0.05 % margin against rounding at the bound)
+    T_j = 2.0005 * pc.a_max / j_max
+    cap = pc.v_cap.copy()
+    worst = np.inf
     for _ in range(max_rounds):
-        pc = pc0.derated(derate)
-        vb = pc.reversed().max_accel_pass(pc.v_cap[::-1])[::-1]  # maximal deceleration
-        v = pc.max_accel_pass(np.minimum(pc.v_cap, vb))
+        vb = pc.reversed().max_accel_pass(cap[::-1])[::-1]  # maximal deceleration
+        v = pc.max_accel_pass(np.minimum(cap, vb))
         vm = v[:-1] + v[1:]
         if np.any(vm <= 0):
             k = int(np.argmax(vm <= 0))
@@ -437,11 +507,21 @@ def time_optimal_law(
         acc = (v[1:] ** 2 - v[:-1] ** 2) / (2 * steps)  # constant on each interval
         tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
         law = _box_filtered(tk, s, v, acc, T_j)
-        worst = pc0.worst_violation(law, path)
+        s_chk, ratio = pc0.use_profile(law, path)
+        worst = float(ratio.max())
         if worst <= 1.0:
             return law
-        derate *= min(0.998, 1.0 / worst)
+        # The filter carried speed from one place into a tighter one: lower the speed cap where
+        # a limit was exceeded, over the distance the filter mixes (v T_j each side). Loads grow
+        # about as v², hence the square root.
+        need = np.ones(n)
+        bad = ratio > 1.0
+        idx = np.clip(np.searchsorted(s, s_chk[bad]), 0, n - 1)
+        np.minimum.at(need, idx, 0.995 / np.sqrt(ratio[bad]))
+        reach = math.ceil(float(v.max()) * T_j / ds) + 1
+        need = minimum_filter1d(need, size=2 * reach + 1, mode="nearest")
+        cap = np.minimum(cap, np.where(need < 1.0, v * need, cap))
     raise PlanningError(
         f"time-optimal law: limits still exceeded by {100 * (worst - 1):.2f} % after "
-        f"{max_rounds} rounds of derating"
+        f"{max_rounds} rounds of lowering the speed cap"
     )

@@ -1,0 +1,196 @@
+"""Plan one pick-and-place motion: path + time law + IGM + torques + limit check.
+
+``plan_move`` is the call a planner node makes many times per second. Poses are given as
+(x, y, z, tool yaw) [m, m, m, rad] in the base frame; the plate angle follows from the amplifier
+(tool yaw = (−1)^α ρ θ) with the shortest tool turn that keeps θ in its range.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from par4_driver.config import Payload, RobotConfig
+from par4_driver.dynamics import Dynamics
+from par4_driver.errors import PlanningError
+
+from .limits import JointLimitSet, require_within_limits
+from .paths import CompositePath, cycle_path, half_ellipse_path, plate_angle_change
+from .ruckig_moves import AxisLimits, cartesian_move
+from .timelaws import AdaptiveLaw, SineRampLaw, TimeLaw
+from .topp import ToppLimits, time_optimal_law
+from .trajectory import PathTrajectory, Trajectory, TrajectorySamples
+
+__all__ = ["Law", "MoveOptions", "PlannedMove", "adaptive_law_for", "plan_move"]
+
+
+class Law(str, Enum):
+    """Time laws (and their path) offered by the planner."""
+
+    ADAPTIVE = "adaptive"  # clothoids + adaptive constant-jerk law (§4.1.3.2)
+    TIME_OPTIMAL = "time_optimal"  # clothoids + time-optimal law (topp.py)
+    SINE_RAMP = "sine_ramp"  # half ellipse + sine/ramp (baseline, (4.6)–(4.7), annex I)
+    RUCKIG = "ruckig"  # straight Cartesian lines with stops, Ruckig (baseline)
+
+
+@dataclass(frozen=True, slots=True)
+class MoveOptions:
+    """How to plan a move. SI units.
+
+    Attributes:
+        law: the time law.
+        rise: h1, vertical straight before each corner [m]; corner: h2, corner size [m].
+        a_max: Cartesian acceleration bound incl. centripetal [m/s²] (time-optimal, Ruckig), the
+            straight-line acceleration a₃ and the corner bound of (4.18) (adaptive), the
+            curvilinear acceleration (sine/ramp).
+        j_max: jerk bound [m/s³] (time-optimal: path jerk; Ruckig: per axis).
+        v_max: cruise speed [m/s] (sine/ramp k_v, Ruckig).
+        corner_speed_factor: v₂ = factor √(a_max r_min) (adaptive law, (4.18) needs < 1).
+        duration: sine/ramp only: stretch the law to this duration [s] (equal-time comparisons).
+        period: control period of the resolved samples [s].
+        check_limits: reject motions beyond joint position/speed/acceleration/torque limits.
+        torque_limit: motor torque bound [N·m] (default: the drives' peak rating).
+    """
+
+    law: Law = Law.TIME_OPTIMAL
+    rise: float = 0.0
+    corner: float = 0.025
+    a_max: float = 150.0
+    j_max: float = 1e5
+    v_max: float = 10.0
+    corner_speed_factor: float = 0.95
+    duration: float | None = None
+    period: float = 1e-3
+    check_limits: bool = True
+    torque_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class PlannedMove:
+    """A planned motion with its resolved samples and planning statistics."""
+
+    law: Law
+    trajectory: Trajectory
+    samples: TrajectorySamples
+    planning_time: float  # [s] wall time of plan_move
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.duration
+
+    def summary(self) -> dict[str, float]:
+        """Peak figures: duration, Cartesian acceleration/jerk/speed, joint speed, torques."""
+        s = self.samples
+        peak_tau = np.max(np.abs(s.tau), axis=0)
+        return {
+            "duration": self.duration,
+            "peak_acceleration": float(s.cartesian_acceleration.max()),
+            "peak_jerk": float(s.cartesian_jerk.max()),
+            "peak_speed": float(s.cartesian_speed.max()),
+            "peak_joint_speed": float(np.max(np.abs(s.qd))),
+            **{f"peak_torque_{i + 1}": float(v) for i, v in enumerate(peak_tau)},
+            "planning_time": self.planning_time,
+        }
+
+
+def _poses(
+    dyn: Dynamics, start: ArrayLike, goal: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    a = np.asarray(start, dtype=float)
+    b = np.asarray(goal, dtype=float)
+    for name, p in (("start", a), ("goal", b)):
+        if p.shape != (4,) or not np.all(np.isfinite(p)):
+            raise PlanningError(f"{name} pose {p.tolist()} must be 4 finite values (x, y, z, yaw)")
+    kin = dyn.kin
+    ws = dyn.config.workspace
+    th0 = float(kin.plate_angle(a[3]))
+    if not ws.theta_min - 1e-9 <= th0 <= ws.theta_max + 1e-9:
+        # the start yaw is only known modulo 2π: take the equivalent plate angle in range
+        th0 = plate_angle_change(0.0, a[3], kin.yaw_gain, 0.0, (ws.theta_min, ws.theta_max))
+    th1 = th0 + plate_angle_change(a[3], b[3], kin.yaw_gain, th0, (ws.theta_min, ws.theta_max))
+    for name, p, th in (("start", a, th0), ("goal", b, th1)):
+        rep = kin.igm_report(np.array([p[0], p[1], p[2], th]))
+        if not rep.ok[0]:
+            raise PlanningError(
+                f"{name} pose {p.tolist()} is unreachable within the joint limits "
+                f"(chains reachable: {rep.reachable[0].tolist()}, within limits: "
+                f"{rep.within_limits[0].tolist()})"
+            )
+    return a[:3], b[:3], th0, th1
+
+
+def adaptive_law_for(path: CompositePath, opts: MoveOptions) -> TimeLaw:
+    """The adaptive law of §4.1.3.2 on a cycle path: v₂ from (4.18) at the tightest corner."""
+    S = path.length
+    corners = [seg for seg in path.segments if hasattr(seg, "min_radius")]
+    if not path.corners or not corners:
+        return AdaptiveLaw(S, 0.0, 0.0, 0.0, opts.a_max)
+    r_min = min(seg.min_radius for seg in corners)
+    v2 = opts.corner_speed_factor * math.sqrt(opts.a_max * r_min)
+    return AdaptiveLaw(S, path.corners[0], S - path.corners[-1], v2, opts.a_max)
+
+
+def plan_move(
+    config: RobotConfig,
+    start: ArrayLike,
+    goal: ArrayLike,
+    options: MoveOptions = MoveOptions(),
+    *,
+    dynamics: Dynamics | None = None,
+    payload: Payload | None = None,
+) -> PlannedMove:
+    """Plan a pick-and-place move from ``start`` to ``goal`` (x, y, z, tool yaw) at rest.
+
+    Raises:
+        PlanningError: invalid or unreachable pose, a law that cannot be solved, or (with
+            ``check_limits``) a joint limit exceeded — the message names limit, joint and time.
+    """
+    t0 = time.perf_counter()
+    dyn = dynamics or Dynamics(config)
+    p0, p1, th0, th1 = _poses(dyn, start, goal)
+    law = Law(options.law)
+    traj: Trajectory
+    if law is Law.RUCKIG:
+        lim = AxisLimits(options.v_max, options.a_max, options.j_max)
+        traj = cartesian_move(np.r_[p0, th0], np.r_[p1, th1], lim, dyn, payload=payload)
+    else:
+        if law is Law.SINE_RAMP:
+            height = options.rise + options.corner
+            path = half_ellipse_path(p0, p1, height, theta_start=th0, theta_end=th1)
+        else:
+            path = cycle_path(
+                p0, p1, rise=options.rise, corner=options.corner, theta_start=th0, theta_end=th1
+            )
+        if path.length <= 1e-9:
+            raise PlanningError("start and goal coincide: nothing to plan")
+        tl: TimeLaw
+        if law is Law.ADAPTIVE:
+            tl = adaptive_law_for(path, options)
+        elif law is Law.TIME_OPTIMAL:
+            tl = time_optimal_law(
+                path,
+                config,
+                ToppLimits(options.a_max, options.j_max, torque=options.torque_limit),
+                kin=dyn.kin,
+                dyn=dyn,
+                payload=payload,
+            )
+        else:
+            if options.duration is not None:
+                # pure sine pulses (no cruise) lasting exactly `duration`: k_a = 2πD / T²
+                ka = 2 * math.pi * path.length / options.duration**2
+                tl = SineRampLaw(path.length, 1e9, ka)
+            else:
+                tl = SineRampLaw(path.length, options.v_max, options.a_max)
+        traj = PathTrajectory(path, tl, dyn, payload=payload)
+    samples = traj.sample(options.period)
+    if options.check_limits:
+        require_within_limits(
+            samples, JointLimitSet.from_config(config, torque=options.torque_limit)
+        )
+    return PlannedMove(law, traj, samples, time.perf_counter() - t0)

@@ -1,0 +1,184 @@
+"""Trajectories: a path + time law (or a Ruckig move) resolved into joints through the IGM.
+
+Every trajectory has ``duration`` [s] and ``at_time(t) -> (q, q̇, q̈)`` [rad, rad/s, rad/s²],
+vectorised over t; ``sample(period)`` resolves the whole motion at the control period with the
+pose side (X, Ẋ, Ẍ, X⃛), the joint side (q, q̇, q̈ from the Jacobians, not finite differences) and
+the motor torques of the dynamic model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from par4_driver.config import Payload
+from par4_driver.dynamics import Dynamics
+from par4_driver.errors import PlanningError
+
+from .paths import CompositePath
+from .timelaws import TimeLaw
+
+__all__ = ["CartesianSamples", "PathTrajectory", "Trajectory", "TrajectorySamples"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CartesianSamples:
+    """Pose-side samples: X = (x, y, z, θ) [m, rad] and its derivatives, each (n, 4)."""
+
+    t: F64
+    X: F64
+    Xd: F64
+    Xdd: F64
+    Xddd: F64
+
+
+@dataclass(frozen=True)
+class TrajectorySamples:
+    """A trajectory resolved at times t (n,): pose side, joint side and torques, each (n, 4)."""
+
+    t: F64
+    X: F64
+    Xd: F64
+    Xdd: F64
+    Xddd: F64
+    q: F64
+    qd: F64
+    qdd: F64
+    tau: F64
+
+    @property
+    def cartesian_acceleration(self) -> F64:
+        """‖(ẍ, ÿ, z̈)‖ [m/s²] including the centripetal part, (n,)."""
+        return np.linalg.norm(self.Xdd[:, :3], axis=1)
+
+    @property
+    def cartesian_jerk(self) -> F64:
+        """‖(x⃛, y⃛, z⃛)‖ [m/s³], (n,)."""
+        return np.linalg.norm(self.Xddd[:, :3], axis=1)
+
+    @property
+    def cartesian_speed(self) -> F64:
+        """‖(ẋ, ẏ, ż)‖ [m/s], (n,)."""
+        return np.linalg.norm(self.Xd[:, :3], axis=1)
+
+
+class Trajectory:
+    """Base class: subclasses give ``duration`` and ``cartesian(t)`` or override ``sample``."""
+
+    duration: float
+    dynamics: Dynamics
+    payload: Payload | None = None
+
+    def cartesian(self, t: ArrayLike) -> CartesianSamples:  # pragma: no cover - abstract
+        """Pose-side samples at times t [s] (clipped to [0, duration])."""
+        raise NotImplementedError
+
+    def times(self, period: float) -> F64:
+        """Times from 0 to ``duration`` inclusive at ``period`` [s] (the last one at the end)."""
+        if not period > 0:
+            raise PlanningError(f"sampling period {period} s must be > 0")
+        n = max(math.ceil(self.duration / period - 1e-9), 1)
+        t = np.arange(n + 1) * period
+        t[-1] = self.duration
+        return np.minimum(t, self.duration)
+
+    def at_time(self, t: ArrayLike) -> tuple[F64, F64, F64]:
+        """Joint positions, speeds and accelerations at times t; shapes (n, 4) (or (4,))."""
+        scalar = np.ndim(t) == 0
+        c = self.cartesian(np.atleast_1d(np.asarray(t, dtype=float)))
+        kin = self.dynamics.kin
+        q = kin.joints_from_pose(c.X, check_limits=False)
+        qd, qdd = kin.joint_acceleration(c.X, q, c.Xd, c.Xdd)
+        return (q[0], qd[0], qdd[0]) if scalar else (q, qd, qdd)
+
+    def sample(self, period: float = 1e-3, *, check_limits: bool = False) -> TrajectorySamples:
+        """Resolve the trajectory at ``period`` [s]: IGM, Jacobians and the dynamic model.
+
+        Raises:
+            KinematicsError: a sample leaves the reachable workspace (or the joint limits when
+                ``check_limits``).
+        """
+        t = self.times(period)
+        c = self.cartesian(t)
+        kin = self.dynamics.kin
+        q = kin.joints_from_pose(c.X, check_limits=check_limits)
+        qd, qdd = kin.joint_acceleration(c.X, q, c.Xd, c.Xdd)
+        tau = self.dynamics.torques(c.X, c.Xd, c.Xdd, q, qd, qdd, payload=self.payload)
+        return TrajectorySamples(t, c.X, c.Xd, c.Xdd, c.Xddd, q, qd, qdd, tau)
+
+
+def _smoothstep(u: F64) -> tuple[F64, F64, F64, F64]:
+    """Quintic b(u) = 10u³ − 15u⁴ + 6u⁵, its integral and first two derivatives."""
+    b = u**3 * (10 - 15 * u + 6 * u * u)
+    B = u**4 * (2.5 - 3 * u + u * u)
+    db = 30 * u * u * (1 - u) ** 2
+    ddb = 60 * u * (1 - u) * (1 - 2 * u)
+    return b, B, db, ddb
+
+
+class PathTrajectory(Trajectory):
+    """A path followed with a time law, optionally on top of a drifting frame.
+
+    X(t) = P(s(t)) + D(t): D is a horizontal drift whose velocity blends from ``start_velocity``
+    to ``end_velocity`` [m/s] with a quintic smoothstep over the duration. This is how a motion
+    leaves or meets a moving conveyor at belt speed: the path is planned in the belt's frame and
+    the drift adds the belt motion (zero drift = an ordinary rest-to-rest motion). The end point
+    is then P(S) + D(T) (``drift_displacement``); the caller plans the path for it.
+    """
+
+    def __init__(
+        self,
+        path: CompositePath,
+        law: TimeLaw,
+        dynamics: Dynamics,
+        *,
+        start_velocity: ArrayLike = (0.0, 0.0, 0.0),
+        end_velocity: ArrayLike = (0.0, 0.0, 0.0),
+        payload: Payload | None = None,
+    ) -> None:
+        self.path = path
+        self.law = law
+        self.dynamics = dynamics
+        self.payload = payload
+        self.duration = float(law.duration)
+        self.v0 = np.asarray(start_velocity, dtype=float)
+        self.v1 = np.asarray(end_velocity, dtype=float)
+        if self.v0.shape != (3,) or self.v1.shape != (3,):
+            raise PlanningError("start/end velocity must be (vx, vy, vz) [m/s]")
+        if abs(law.distance - path.length) > 1e-6 * max(1.0, path.length):
+            raise PlanningError(
+                f"time law covers {law.distance:.6f} m but the path is {path.length:.6f} m long"
+            )
+
+    @property
+    def drift_displacement(self) -> F64:
+        """D(T) [m]: how far the drift moves the end point."""
+        return 0.5 * (self.v0 + self.v1) * self.duration
+
+    def cartesian(self, t: ArrayLike) -> CartesianSamples:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        s, v, a, j = self.law.evaluate(t)
+        e = self.path.evaluate(s)
+        X = np.column_stack([e.p, e.theta])
+        d1 = np.column_stack([e.dp, e.dtheta])
+        d2 = np.column_stack([e.ddp, e.ddtheta])
+        d3 = np.column_stack([e.dddp, e.dddtheta])
+        v_, a_, j_ = v[:, None], a[:, None], j[:, None]
+        Xd = d1 * v_
+        Xdd = d1 * a_ + d2 * v_**2
+        Xddd = d1 * j_ + 3 * d2 * v_ * a_ + d3 * v_**3
+        if np.any(self.v0) or np.any(self.v1):
+            T = max(self.duration, 1e-12)
+            u = (t / T)[:, None]
+            b, B, db, ddb = _smoothstep(u)
+            dv = self.v1 - self.v0
+            X[:, :3] += self.v0 * t[:, None] + dv * T * B
+            Xd[:, :3] += self.v0 + dv * b
+            Xdd[:, :3] += dv * db / T
+            Xddd[:, :3] += dv * ddb / T**2
+        return CartesianSamples(t, X, Xd, Xdd, Xddd)

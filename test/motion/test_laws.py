@@ -1,0 +1,133 @@
+"""Time laws: continuity across every junction, jerk bounds, end conditions, time-optimality."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import ADEPT, random_pairs
+
+from par4_driver.errors import PlanningError
+from par4_planner.cycle import Law, MoveOptions, adaptive_law_for, plan_move
+from par4_planner.paths import cycle_path
+from par4_planner.timelaws import AdaptiveLaw, SineRampLaw, synchronise_sine_ramp
+from par4_planner.topp import ToppLimits, time_optimal_law
+
+
+def assert_continuous(law, breaks, *, jerk_bound=None, eps=1e-9) -> None:
+    """s, v, a continuous at every break; |jerk| within the bound everywhere."""
+    for tb in breaks:
+        if not 0 < tb < law.duration:
+            continue
+        lo = law.evaluate(np.array([tb - eps]))
+        hi = law.evaluate(np.array([tb + eps]))
+        scale = [max(1.0, law.distance), 10.0, 1000.0]
+        for k in range(3):
+            assert abs(hi[k][0] - lo[k][0]) < 1e-5 * scale[k], (k, tb, lo[k][0], hi[k][0])
+    t = np.linspace(0, law.duration, 20001)
+    s, v, a, j = law.evaluate(t)
+    assert s[0] == pytest.approx(0.0, abs=1e-12)
+    assert s[-1] == pytest.approx(law.distance, rel=1e-9)
+    assert v[0] == pytest.approx(0.0, abs=1e-9)
+    assert abs(v[-1]) < 1e-6
+    # trapezoid integration of the analytic derivatives reproduces s and v (no hidden jumps):
+    # the error of one step is at most |Δ(next derivative)| dt² / 4
+    dt = t[1] - t[0]
+    jm = np.abs(j).max()
+    assert np.max(np.abs(np.diff(s) - 0.5 * (v[1:] + v[:-1]) * dt)) <= np.abs(a).max() * dt**2
+    assert np.max(np.abs(np.diff(v) - 0.5 * (a[1:] + a[:-1]) * dt)) <= 2 * jm * dt**2 + 1e-15
+    if jerk_bound is not None:
+        assert np.abs(j).max() <= jerk_bound * (1 + 1e-6)
+
+
+def test_sine_ramp_annex_one() -> None:
+    law = SineRampLaw(0.305, 4.0, 150.0)
+    tau = math.pi * 4.0 / (2 * 150.0)  # (I.6)
+    assert law.tau == pytest.approx(tau)
+    assert law.duration == pytest.approx(tau + 0.305 / 4.0)  # (I.8)
+    t = np.linspace(0, law.duration, 5001)
+    _, v, a, _ = law.evaluate(t)
+    assert v.max() == pytest.approx(4.0)
+    assert np.abs(a).max() == pytest.approx(150.0, rel=1e-4)
+    assert_continuous(law, [law.tau, law.duration - law.tau])
+    short = SineRampLaw(0.01, 10.0, 150.0)  # cannot reach k_v: triangular case
+    assert short.duration == pytest.approx(2 * short.tau)
+
+
+def test_sine_ramp_synchronisation() -> None:
+    laws, tf = synchronise_sine_ramp([0.3, 0.05, -0.02], [5.0, 5.0, 5.0], [150.0, 150.0, 150.0])
+    assert all(law.duration == pytest.approx(tf) for law in laws)
+    assert laws[0].duration == pytest.approx(SineRampLaw(0.3, 5.0, 150.0).duration)
+    assert [law.distance for law in laws] == pytest.approx([0.3, 0.05, 0.02])
+    # scaled-down axes keep the leader's τ (I.13)
+    assert laws[1].tau == pytest.approx(laws[0].tau)
+
+
+def test_adaptive_law_is_continuous_and_hits_its_conditions() -> None:
+    path = cycle_path(ADEPT[0][:3], ADEPT[1][:3], rise=0.025, corner=0.025)
+    v2 = 0.95 * math.sqrt(150.0 * path.segments[1].min_radius)
+    law = AdaptiveLaw(path.length, path.corners[0], path.length - path.corners[-1], v2, 150.0)
+    breaks = np.cumsum([0.0, *law.durations])
+    assert_continuous(law, list(breaks) + list(breaks[:-1] + np.array(law.durations) / 2))
+    # v(t2) = v2 at the first junction, s(t2) = h1 + s_racc (4.16)
+    s, v, _, _ = law.evaluate(np.array([breaks[1]]))
+    assert s[0] == pytest.approx(path.corners[0], rel=1e-12)
+    assert v[0] == pytest.approx(v2, rel=1e-12)
+    # the thesis's (4.20) would give a1 = v2²/(3 s2); the continuous law has a1 = v2²/s2
+    assert law.peaks[0] == pytest.approx(v2**2 / path.corners[0], rel=1e-12)
+    with pytest.raises(PlanningError, match="overlap"):
+        AdaptiveLaw(0.1, 0.08, 0.08, 1.0, 150.0)
+
+
+@pytest.mark.parametrize("j_max", [5e3, 5e4, 1e5, 2e5])
+def test_time_optimal_law_continuous_within_limits(config, dyn, j_max) -> None:
+    path = cycle_path(ADEPT[0][:3], ADEPT[1][:3], rise=0.0, corner=0.025)
+    law = time_optimal_law(path, config, ToppLimits(150.0, j_max), kin=dyn.kin, dyn=dyn)
+    assert_continuous(law, law.t[1:-1:7], jerk_bound=j_max)
+    t = np.linspace(0, law.duration, 8001)
+    s, v, a, _ = law.evaluate(t)
+    e = path.evaluate(s)
+    acc = e.dp * a[:, None] + e.ddp * (v * v)[:, None]
+    assert np.linalg.norm(acc, axis=1).max() <= 150.0 * 1.002
+
+
+def test_time_optimal_is_never_slower_than_adaptive(config, dyn) -> None:
+    for a, b in random_pairs(config, 8, seed=21):
+        opts = MoveOptions(law=Law.ADAPTIVE, check_limits=False)
+        adaptive = plan_move(config, a, b, opts, dynamics=dyn)
+        path = adaptive.trajectory.path
+        law = adaptive_law_for(path, opts)
+        t = np.linspace(0, law.duration, 4001)
+        j_adaptive = np.abs(law.evaluate(t)[3]).max()
+        topp = time_optimal_law(
+            path, config, ToppLimits(150.0, max(j_adaptive, 1e3)), kin=dyn.kin, dyn=dyn
+        )
+        assert topp.duration <= adaptive.duration, (a, b, topp.duration, adaptive.duration)
+
+
+def test_time_optimal_targets_on_the_adept_cycle(config, dyn) -> None:
+    """MOTION.md: acceleration-only bound 0.234 s; ≤ 0.248 s at 1e5; ≤ 1.10 bound at 5e4."""
+    path = cycle_path(ADEPT[0][:3], ADEPT[1][:3], rise=0.0, corner=0.025)
+    bound = (
+        2
+        * time_optimal_law(
+            path, config, ToppLimits(150.0, 1e12), kin=dyn.kin, dyn=dyn, ds=5e-4
+        ).duration
+    )
+    assert bound == pytest.approx(0.234, abs=0.003)
+    t1e5 = (
+        2 * time_optimal_law(path, config, ToppLimits(150.0, 1e5), kin=dyn.kin, dyn=dyn).duration
+    )
+    t5e4 = (
+        2 * time_optimal_law(path, config, ToppLimits(150.0, 5e4), kin=dyn.kin, dyn=dyn).duration
+    )
+    assert t1e5 <= 0.248
+    assert t5e4 <= 1.10 * bound
+    assert bound < t1e5 < t5e4  # any jerk limit only adds time
+
+
+def test_time_optimal_rejects_zero_length(config, dyn) -> None:
+    path = cycle_path([0.1, 0, -0.6], [0.1, 0, -0.6])
+    with pytest.raises(PlanningError, match="zero-length"):
+        time_optimal_law(path, config, kin=dyn.kin, dyn=dyn)
