@@ -73,11 +73,18 @@ class Dynamics:
         fD[:, 2] += g
         return out[0], out[1], fD
 
-    def _jt(self, X: F64, q: F64, forces: F64) -> F64:
-        """Jᵀ f = J_q J_x⁻ᵀ f for stacked forces (n, 4, m) → torques (n, 4, m)."""
-        Jx, Jq = self.kin.jacobians(X, q)
+    def _jt(self, X: F64, q: F64, forces: F64, jacobians: tuple[F64, F64] | None = None) -> F64:
+        """Jᵀ f = J_q J_x⁻ᵀ f for stacked forces (n, 4, m) → torques (n, 4, m).
+
+        ``jacobians`` = (J_x (n, 4, 4), diag J_q (n, 4)) when the caller already has them.
+        """
+        if jacobians is None:
+            Jx, Jq = self.kin.jacobians(X, q)
+            jq = np.diagonal(Jq, axis1=1, axis2=2)
+        else:
+            Jx, jq = jacobians
         y = np.linalg.solve(np.swapaxes(Jx, 1, 2), forces)
-        return np.diagonal(Jq, axis1=1, axis2=2)[..., None] * y
+        return jq[..., None] * y
 
     @staticmethod
     def _batch(*arrays: ArrayLike) -> tuple[list[F64], bool]:
@@ -127,10 +134,12 @@ class Dynamics:
         qd: ArrayLike,
         qdd: ArrayLike,
         payload: Payload | None = None,
+        jacobians: tuple[F64, F64] | None = None,
     ) -> F64:
         """Motor torques τ [N·m] at the arms (3.30)/(3.53) for a motion given on both sides.
 
-        Args: as ``regressor``; payload defaults to the configured one.
+        Args: as ``regressor``; payload defaults to the configured one; ``jacobians`` as
+            returned by ``Kinematics.joint_motion`` (saves recomputing them).
 
         Returns:
             τ, shape (n, 4) (or (4,)).
@@ -141,7 +150,7 @@ class Dynamics:
         fA, fB, fD = self._point_forces(X, Xd, Xdd)
         f_plate = p.m1 * fA + p.m2 * fB + pay.mass * fD
         f_plate[:, 3] += self.rho2 * pay.inertia * Xdd[:, 3]
-        tau = self._jt(X, q, f_plate[..., None])[..., 0]
+        tau = self._jt(X, q, f_plate[..., None], jacobians)[..., 0]
         tau += p.i_act * qdd - np.cos(q) * p.gravity_moment + p.f_s * np.sign(qd) + p.f_v * qd
         return tau[0] if single else tau
 

@@ -303,12 +303,21 @@ class Kinematics:
         out = np.einsum("nij,nj->ni", Jx3, Xdb) / jq
         return out[0] if single else out
 
-    def _accel_term(self, Xb: F64, qb: F64, Xdb: F64, qdb: F64) -> tuple[F64, F64, F64]:
-        """J_x, diag J_q and c of the second-order closure J_q q̈ − J_x Ẍ + c = 0.
+    def _accel_term(
+        self, Xb: F64, qb: F64, Xdb: F64, qdb: F64 | None
+    ) -> tuple[F64, F64, F64, F64]:
+        """J_x, diag J_q, c of the second-order closure J_q q̈ − J_x Ẍ + c = 0, and q̇.
 
         Differentiating d_i·ḋ_i = 0 gives c_i = ‖ḋ_i‖² + d_i·(A_i'' q̇_i² − k_i h n''(θ) θ̇²).
+        With ``qdb`` None, q̇ = J_q⁻¹ J_x Ẋ is computed from the same chain vectors.
         """
         d, dA, dn, ddn = self._chain_vectors(Xb, qb)
+        Jx = np.empty((Xb.shape[0], 4, 4))
+        Jx[..., :3] = d
+        Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
+        jq = np.einsum("nic,nic->ni", d, dA)
+        if qdb is None:
+            qdb = np.einsum("nij,nj->ni", Jx, Xdb) / jq
         kh = (self.k * self.h)[None, :, None]
         dd = dA * qdb[..., None] - Xdb[:, None, :3] - kh * dn[:, None, :] * Xdb[:, None, 3:4]
         sq, cq = np.sin(qb), np.cos(qb)
@@ -318,11 +327,7 @@ class Kinematics:
         ddA[..., 2] = self.L * sq
         second = ddA * (qdb**2)[..., None] - kh * ddn[:, None, :] * (Xdb[:, 3:4] ** 2)[..., None]
         c = np.einsum("nic,nic->ni", dd, dd) + np.einsum("nic,nic->ni", d, second)
-        Jx = np.empty((Xb.shape[0], 4, 4))
-        Jx[..., :3] = d
-        Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
-        jq = np.einsum("nic,nic->ni", d, dA)
-        return Jx, jq, c
+        return Jx, jq, c, qdb
 
     def pose_acceleration(
         self, X: ArrayLike, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
@@ -337,7 +342,7 @@ class Kinematics:
         qdb, _ = _as_batch(qd, "joint velocity")
         qddb, _ = _as_batch(qdd, "joint acceleration")
         Xd = self.pose_velocity(Xb, qb, qdb)
-        Jx, jq, c = self._accel_term(Xb, qb, Xd, qdb)
+        Jx, jq, c, _ = self._accel_term(Xb, qb, Xd, qdb)
         Xdd = np.linalg.solve(Jx, (jq * qddb + c)[..., None])[..., 0]
         return (Xd[0], Xdd[0]) if single else (Xd, Xdd)
 
@@ -353,14 +358,23 @@ class Kinematics:
 
         Uses q̈ = J_q⁻¹ (J_x Ẍ − c) with c from the second-order closure (no finite differences).
         """
-        Xb, single = _as_batch(X, "pose")
+        qd, qdd, _, _ = self.joint_motion(X, q, Xd, Xdd)
+        return (qd[0], qdd[0]) if np.ndim(X) == 1 else (qd, qdd)
+
+    def joint_motion(
+        self, X: ArrayLike, q: ArrayLike, Xd: ArrayLike, Xdd: ArrayLike
+    ) -> tuple[F64, F64, F64, F64]:
+        """Batch form of ``joint_acceleration`` that also returns J_x (n, 4, 4), diag J_q (n, 4).
+
+        For callers (trajectory resolution) that need the Jacobians again, e.g. for torques.
+        """
+        Xb, _ = _as_batch(X, "pose")
         qb, _ = _as_batch(q, "joints")
         Xdb, _ = _as_batch(Xd, "pose velocity")
         Xddb, _ = _as_batch(Xdd, "pose acceleration")
-        qd = self.joint_velocity(Xb, qb, Xdb)
-        Jx, jq, c = self._accel_term(Xb, qb, Xdb, qd)
+        Jx, jq, c, qd = self._accel_term(Xb, qb, Xdb, None)  # one pass over the chains
         qdd = (np.einsum("nij,nj->ni", Jx, Xddb) - c) / jq
-        return (qd[0], qdd[0]) if single else (qd, qdd)
+        return qd, qdd, Jx, jq
 
     def joint_torques_from_wrench(self, X: ArrayLike, q: ArrayLike, f: ArrayLike) -> F64:
         """Static force map τ = Jᵀ f (3.7): f = (F_x, F_y, F_z [N], M_θ [N·m]) at D → τ [N·m]."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,6 +72,14 @@ class Line:
         return p, np.broadcast_to(self.t, p.shape).copy(), z, z.copy()
 
 
+@lru_cache(maxsize=64)
+def _fresnel_end(deflection: float) -> tuple[float, float, float]:
+    """Fresnel argument u where the tangent has turned Δ/2, and S(u), C(u) (cached per Δ)."""
+    u = math.sqrt(deflection / math.pi)
+    S, C = fresnel(u)
+    return u, float(S), float(C)
+
+
 class ClothoidCorner:
     """Two symmetric clothoids joining line directions d1 → d2 at vertex V (§4.1.3.1).
 
@@ -98,8 +107,7 @@ class ClothoidCorner:
         e2 /= np.linalg.norm(e2)
         self.e1, self.e2, self.d2 = e1, e2, d2
         half = self.deflection / 2
-        self.u_end = math.sqrt(2 * half / math.pi)  # Fresnel argument where the tangent turns Δ/2
-        S1, C1 = fresnel(self.u_end)
+        self.u_end, S1, C1 = _fresnel_end(round(self.deflection, 12))
         # In units of the scale c = A√π: X1 = c C(u), Y1 = c S(u), clothoid length Lc = c u.
         self.scale = size / (C1 + S1 * math.tan(half))
         self.half_length = self.scale * self.u_end
@@ -109,6 +117,9 @@ class ClothoidCorner:
         self.start = self.vertex - size * e1
         self.end = self.vertex + size * d2
         self._mid_local = np.array([self.scale * C1, self.scale * S1])
+        self._basis = np.stack([self.e1, self.e2])  # local (2-D) -> base frame, (2, 3)
+        self._R = self._mirror
+        self._end = self._end_local
 
     @property
     def min_radius(self) -> float:
@@ -116,42 +127,37 @@ class ClothoidCorner:
         return 1.0 / self.kappa_max
 
     def _half(self, sigma: F64) -> tuple[F64, ...]:
-        """Local 2-D p, p', p'', p''' of the first clothoid at arc length σ ∈ [0, Lc]."""
+        """Local 2-D p and its three derivatives (n, 2) of the first clothoid at σ ∈ [0, Lc]."""
         u = sigma / self.scale
         S, C = fresnel(u)
         phi = 0.5 * math.pi * u * u  # tangent angle
-        k = self.kappa_max * sigma / self.half_length  # curvature, linear in σ
+        k = (self.kappa_max / self.half_length) * sigma  # curvature, linear in σ
         dk = self.kappa_max / self.half_length
         c, s = np.cos(phi), np.sin(phi)
-        p = self.scale * np.stack([C, S], 1)
-        t = np.stack([c, s], 1)
-        n = np.stack([-s, c], 1)
-        dp = t
-        ddp = k[:, None] * n
-        dddp = dk * n - (k * k)[:, None] * t
-        return p, dp, ddp, dddp
+        n = sigma.size
+        p, t, ddp, dddp = (np.empty((n, 2)) for _ in range(4))
+        p[:, 0], p[:, 1] = self.scale * C, self.scale * S
+        t[:, 0], t[:, 1] = c, s
+        ddp[:, 0], ddp[:, 1] = -k * s, k * c  # κ n with n = (−sin φ, cos φ)
+        kk = k * k
+        dddp[:, 0], dddp[:, 1] = -dk * s - kk * c, dk * c - kk * s  # κ' n − κ² t
+        return p, t, ddp, dddp
 
     def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
-        """p, p', p'', p''' at local arc lengths u ∈ [0, length] (n,)."""
-        first = u <= self.half_length
-        out = [np.empty((u.size, 2)) for _ in range(4)]
-        if np.any(first):
-            for o, v in zip(out, self._half(u[first]), strict=True):
-                o[first] = v
-        if np.any(~first):
-            # Second clothoid: mirror of the first about the corner's symmetry axis, traversed
-            # backwards from the end. Local frame: start at origin, x along e1, y along e2.
-            sig = self.length - u[~first]
-            p, dp, ddp, dddp = self._half(sig)
-            R = self._mirror
-            end = self._end_local
-            out[0][~first] = end + p @ R.T
-            out[1][~first] = -(dp @ R.T)
-            out[2][~first] = ddp @ R.T
-            out[3][~first] = -(dddp @ R.T)
-        basis = np.stack([self.e1, self.e2])  # (2, 3)
-        p3 = self.start + out[0] @ basis
-        return p3, out[1] @ basis, out[2] @ basis, out[3] @ basis
+        """p and its three derivatives at local arc lengths u ∈ [0, length] (n,)."""
+        second = u > self.half_length
+        # Both halves from one evaluation: the second clothoid is the first one run from the
+        # end, mirrored across the corner's bisector (σ = length − u, d/du = −d/dσ).
+        sigma = np.where(second, self.length - u, u)
+        p, dp, ddp, dddp = self._half(sigma)
+        if np.any(second):
+            R = self._R
+            p[second] = self._end + p[second] @ R.T
+            dp[second] = -(dp[second] @ R.T)
+            ddp[second] = ddp[second] @ R.T
+            dddp[second] = -(dddp[second] @ R.T)
+        basis = self._basis
+        return self.start + p @ basis, dp @ basis, ddp @ basis, dddp @ basis
 
     @property
     def _end_local(self) -> F64:
@@ -221,10 +227,14 @@ class CompositePath:
     theta_end: float = 0.0
     corners: tuple[float, ...] = field(default=())  # s of each corner apex (max curvature)
 
+    def __post_init__(self) -> None:
+        bounds = np.concatenate([[0.0], np.cumsum([seg.length for seg in self.segments])])
+        object.__setattr__(self, "_bounds", bounds)
+
     @property
     def length(self) -> float:
         """Total parameter length S [m]."""
-        return float(sum(seg.length for seg in self.segments))
+        return float(self._bounds[-1])
 
     @property
     def start(self) -> F64:
@@ -236,20 +246,18 @@ class CompositePath:
 
     def evaluate(self, s: ArrayLike) -> PathSample:
         """Evaluate p, its s-derivatives and θ at parameters s (clipped to [0, S])."""
-        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.length)
+        bounds = self._bounds
+        S = bounds[-1]
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, S)
         n = s.size
-        p, dp, ddp, dddp = (np.zeros((n, 3)) for _ in range(4))
-        start = 0.0
-        lengths = [seg.length for seg in self.segments]
-        for k, (seg, L) in enumerate(zip(self.segments, lengths, strict=True)):
-            last = k == len(self.segments) - 1
-            sel = (s >= start) & ((s < start + L) if not last else (s <= start + L + 1e-15))
+        p, dp, ddp, dddp = (np.empty((n, 3)) for _ in range(4))
+        seg_of = np.clip(np.searchsorted(bounds, s, side="right") - 1, 0, len(self.segments) - 1)
+        for k, seg in enumerate(self.segments):
+            sel = seg_of == k
             if np.any(sel):
-                vals = seg.evaluate(np.clip(s[sel] - start, 0.0, L))
-                for arr, v in zip((p, dp, ddp, dddp), vals, strict=True):
-                    arr[sel] = v
-            start += L
-        S = max(self.length, _EPS)
+                vals = seg.evaluate(np.clip(s[sel] - bounds[k], 0.0, seg.length))
+                p[sel], dp[sel], ddp[sel], dddp[sel] = vals
+        S = max(S, _EPS)
         u = s / S
         d = self.theta_end - self.theta_start
         b = u**3 * (10 - 15 * u + 6 * u * u)

@@ -107,8 +107,10 @@ class Trajectory:
         c = self.cartesian(t)
         kin = self.dynamics.kin
         q = kin.joints_from_pose(c.X, check_limits=check_limits)
-        qd, qdd = kin.joint_acceleration(c.X, q, c.Xd, c.Xdd)
-        tau = self.dynamics.torques(c.X, c.Xd, c.Xdd, q, qd, qdd, payload=self.payload)
+        qd, qdd, Jx, jq = kin.joint_motion(c.X, q, c.Xd, c.Xdd)
+        tau = self.dynamics.torques(
+            c.X, c.Xd, c.Xdd, q, qd, qdd, payload=self.payload, jacobians=(Jx, jq)
+        )
         return TrajectorySamples(t, c.X, c.Xd, c.Xdd, c.Xddd, q, qd, qdd, tau)
 
 
@@ -164,10 +166,12 @@ class PathTrajectory(Trajectory):
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         s, v, a, j = self.law.evaluate(t)
         e = self.path.evaluate(s)
-        X = np.column_stack([e.p, e.theta])
-        d1 = np.column_stack([e.dp, e.dtheta])
-        d2 = np.column_stack([e.ddp, e.ddtheta])
-        d3 = np.column_stack([e.dddp, e.dddtheta])
+        n = t.size
+        X, d1, d2, d3 = (np.empty((n, 4)) for _ in range(4))
+        X[:, :3], X[:, 3] = e.p, e.theta
+        d1[:, :3], d1[:, 3] = e.dp, e.dtheta
+        d2[:, :3], d2[:, 3] = e.ddp, e.ddtheta
+        d3[:, :3], d3[:, 3] = e.dddp, e.dddtheta
         v_, a_, j_ = v[:, None], a[:, None], j[:, None]
         Xd = d1 * v_
         Xdd = d1 * a_ + d2 * v_**2
