@@ -25,8 +25,13 @@ setup(
     description="ROS 2 driver and motion stack for Par4 parallel pick-and-place robots",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "driver = par4_driver.nodes.driver:main",
+            "state = par4_driver.nodes.state:main",
+        ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
-        "par4_driver.hardware": [],
+        "par4_driver.hardware": [
+            "mock = par4_driver.hardware.mock:MockHardware",
+        ],
     },
 )

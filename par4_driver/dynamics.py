@@ -181,6 +181,58 @@ class Dynamics:
         tau = self.torques(X, Xd, Xdd, q, qd, qdd, payload=payload)
         return tau[0] if single else tau
 
+    def joint_space_model(
+        self, X: ArrayLike, q: ArrayLike, qd: ArrayLike, payload: Payload | None = None
+    ) -> tuple[F64, F64]:
+        """Mass matrix A (4, 4) and bias b (4,) with τ = A q̈ + b at one state (forward dynamics).
+
+        Same model as ``torques`` (which is linear in q̈), written for one sample and the
+        simulator's hot path: with M_X the generalised mass of the plate points and payload on
+        X, A = i_act I + Jᵀ M_X J and b = Jᵀ f₀ − cos(q) g(L_G m4 + L m5) + friction, where f₀
+        holds gravity and the velocity-product terms at q̈ = 0 (Ẍ₀ = J̇ q̇). Forward dynamics is
+        q̈ = A⁻¹ (τ − b).
+        """
+        kin = self.kin
+        X = np.asarray(X, dtype=float)
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        pay = self.config.payload if payload is None else payload
+        p = self.params
+        d, dA, dn, ddn = (a[0] for a in kin._chain_vectors(X[None], q[None]))
+        kh = kin.k * kin.h
+        Jx = np.empty((4, 4))
+        Jx[:, :3] = d
+        Jx[:, 3] = kh * (d @ dn)
+        jq = np.einsum("ic,ic->i", d, dA)
+        J = np.linalg.solve(Jx, np.diag(jq))
+        Xd = J @ qd
+        # Ẍ₀ = J_x⁻¹ c: the second-order closure term at q̈ = 0 (see Kinematics._accel_term)
+        dd = dA * qd[:, None] - Xd[:3] - (kh[:, None] * dn) * Xd[3]
+        sq, cq = np.sin(q), np.cos(q)
+        ddA = np.stack([-kin.L * cq * kin.w[:, 0], -kin.L * cq * kin.w[:, 1], kin.L * sq], 1)
+        second = ddA * (qd * qd)[:, None] - (kh[:, None] * ddn) * Xd[3] ** 2
+        c = np.einsum("ic,ic->i", dd, dd) + np.einsum("ic,ic->i", d, second)
+        Xdd0 = np.linalg.solve(Jx, c)
+        M = np.zeros((4, 4))
+        f0 = np.zeros(4)
+        ez_g = np.array([0.0, 0.0, p.g])
+        for kappa, m in zip(self.kappa, (p.m1, p.m2), strict=True):
+            t = np.array([kappa * self.h * dn[0], kappa * self.h * dn[1], 0.0])  # ∂p_k/∂θ
+            M[:3, :3] += m * np.eye(3)
+            M[:3, 3] += m * t
+            M[3, :3] += m * t
+            M[3, 3] += m * (t @ t)
+            acc0 = Xdd0[:3] + kappa * self.h * (dn * Xdd0[3] + ddn * Xd[3] ** 2) + ez_g
+            f0[:3] += m * acc0
+            f0[3] += m * (t @ acc0)
+        M[:3, :3] += pay.mass * np.eye(3)
+        M[3, 3] += self.rho2 * pay.inertia
+        f0[:3] += pay.mass * (Xdd0[:3] + ez_g)
+        f0[3] += self.rho2 * pay.inertia * Xdd0[3]
+        A = p.i_act * np.eye(4) + J.T @ M @ J
+        b = J.T @ f0 - np.cos(q) * p.gravity_moment + p.f_s * np.sign(qd) + p.f_v * qd
+        return A, b
+
     def gravity_torques(self, X: ArrayLike, q: ArrayLike, payload: Payload | None = None) -> F64:
         """Torques [N·m] that hold the robot at rest at (X, q) (no friction: q̇ = 0)."""
         (Xb, qb), single = self._batch(X, q)

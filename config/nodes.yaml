@@ -1,0 +1,38 @@
+# ROS parameters of the par4 nodes (ros2 run par4_driver <exe> --ros-args --params-file ...).
+# Units: SI (m, rad, s, N m). Robot geometry and dynamics are in the robot file (robot_config).
+par4_driver:
+  ros__parameters:
+    robot_config: ""                 # path of the robot YAML; "" = the installed config/par4.yaml
+    auto_start: false                # true: configure + activate at start-up (demo, tests)
+    joint_names: [joint_1, joint_2, joint_3, joint_4]
+    update_rate: 1000.0              # control loop [Hz]
+    joint_states_rate: 250.0         # joint_states publication [Hz]
+    hardware:
+      plugin: mock                   # entry point in group par4_driver.hardware
+      fidelity: servo                # mock: ideal (state = command) | servo (PID + dynamics)
+      model_mismatch: 0.05           # mock servo: plant inertias/masses = model x 1.05
+      noise_std: 0.0                 # mock: encoder noise [rad]
+    path_tolerance: 0.05             # default |desired - actual| while moving [rad]
+    goal_tolerance: 0.005            # default |desired - actual| at the end [rad]
+    goal_time_tolerance: 0.5         # [s] allowed after the end to reach goal_tolerance
+    start_tolerance: 0.01            # first point vs current position at rest [rad]
+    blend_time: 0.05                 # splice fade-out of a preempting goal [s]
+    following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
+    max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
+    max_overruns_per_s: 100          # watchdog: more overruns (> 1.5 periods) in 1 s stop it
+    stop_velocity: 54.9              # controlled stop limits (Ruckig) [rad/s]
+    stop_acceleration: 1000.0        # [rad/s^2]
+    stop_jerk: 50000.0               # [rad/s^3]
+    home_velocity: 2.0               # homing move limits [rad/s]
+    home_acceleration: 20.0          # [rad/s^2]
+    home_jerk: 500.0                 # [rad/s^3]
+    home_pose: [0.0, 0.0, -0.625, 0.0]  # home (x, y, z [m], tool yaw [rad])
+    outputs: [vacuum]                # digital outputs a goal may switch
+    realtime_priority: 50            # SCHED_FIFO priority of the loop thread (0 = normal; needs root/CAP_SYS_NICE)
+par4_state:
+  ros__parameters:
+    robot_config: ""
+    joint_names: [joint_1, joint_2, joint_3, joint_4]
+    frame_id: par4_base
+    marker_rate: 30.0                # robot_markers [Hz]
+    diagnostics_rate: 1.0            # [Hz]

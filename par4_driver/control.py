@@ -1,0 +1,443 @@
+"""The driver's control loop core (ROS-free): modes, goals, splicing, stop/home, watchdog.
+
+``Controller.step(now)`` is called once per period by the driver node's loop thread: read the
+hardware → watchdog → sample the active motion → write. Goals, cancel, stop and home come from
+other threads (the node's service and action callbacks); one lock serialises them with ``step``.
+
+Modes: DISABLED (powered off / not enabled: commands refused) → IDLE (holding) ⇄ EXECUTING
+(following a goal) → STOPPING (controlled Ruckig stop) → IDLE, and FAULT (hardware error or
+watchdog; holding after a stop, ``reset`` returns to IDLE).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from par4_planner.ruckig_moves import AxisLimits, joint_move, stop_move
+
+from .config import RobotConfig
+from .dynamics import Dynamics
+from .execution import (
+    ExecutionLimits,
+    GoalRejected,
+    JointTrajectoryPlan,
+    ResultCode,
+    SplicedTrajectory,
+)
+from .hardware.interface import HardwareInterface, JointCommand, ReturnType
+
+__all__ = ["Controller", "ControllerParams", "Goal", "GoalStatus", "Mode"]
+
+F64 = NDArray[np.float64]
+
+
+class Mode(str, Enum):
+    DISABLED = "disabled"
+    IDLE = "idle"
+    EXECUTING = "executing"
+    STOPPING = "stopping"
+    FAULT = "fault"
+
+
+class GoalStatus(str, Enum):
+    ACTIVE = "active"
+    SUCCEEDED = "succeeded"
+    ABORTED = "aborted"
+    CANCELED = "canceled"
+    PREEMPTED = "preempted"
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    """Loop and safety parameters (driver node parameters). SI units."""
+
+    period: float = 1e-3
+    path_tolerance: float = 0.05  # default max |desired − actual| while moving [rad]
+    goal_tolerance: float = 0.005  # default max |desired − actual| at the end [rad]
+    goal_time_tolerance: float = 0.5  # [s] after the end to reach goal_tolerance
+    start_tolerance: float = 0.01  # first point vs current position when at rest [rad]
+    blend_time: float = 0.05  # splice correction fade-out [s]
+    following_error_limit: float = 0.1  # watchdog: any |desired − actual| beyond → stop [rad]
+    stop_velocity: float = 54.9
+    stop_acceleration: float = 1000.0
+    stop_jerk: float = 5e4
+    home_velocity: float = 2.0
+    home_acceleration: float = 20.0
+    home_jerk: float = 500.0
+    outputs: tuple[str, ...] = ("vacuum",)
+
+
+@dataclass
+class Goal:
+    """A trajectory goal as the controller tracks it (the node mirrors it to the action)."""
+
+    plan: JointTrajectoryPlan
+    status: GoalStatus = GoalStatus.ACTIVE
+    code: ResultCode = ResultCode.SUCCESSFUL
+    message: str = ""
+    max_error: F64 = field(default_factory=lambda: np.zeros(4))
+    final_error: F64 = field(default_factory=lambda: np.zeros(4))
+    desired: tuple[F64, F64, F64] | None = None
+    actual: tuple[F64, F64, F64] | None = None
+    progress: float = 0.0
+    fired: list[tuple[float, str, bool]] = field(default_factory=list)  # (plan time, name, val)
+    done: threading.Event = field(default_factory=threading.Event)
+    cancel_requested: bool = False
+
+    def finish(self, status: GoalStatus, code: ResultCode, message: str = "") -> None:
+        if self.done.is_set():
+            return
+        self.status, self.code, self.message = status, code, message
+        self.done.set()
+
+
+class _TimedMove:
+    """A Ruckig joint move started at monotonic time t0, sampled like a SplicedTrajectory."""
+
+    def __init__(self, traj, t0: float) -> None:
+        self.traj, self.t0 = traj, t0
+        self.end = t0 + traj.duration
+
+    def sample(self, now: float) -> tuple[F64, F64, F64, F64]:
+        q, qd, qdd = self.traj.at_time(min(max(now - self.t0, 0.0), self.traj.duration))
+        return q, qd, qdd, np.zeros(4)
+
+
+class Controller:
+    """Executes goals on a hardware plugin; see the module docstring."""
+
+    def __init__(
+        self,
+        config: RobotConfig,
+        hardware: HardwareInterface,
+        params: ControllerParams = ControllerParams(),
+    ) -> None:
+        self.config = config
+        self.hw = hardware
+        self.params = params
+        self.dyn = Dynamics(config)
+        jl = config.joint_limits
+        self.limits = ExecutionLimits(
+            jl.position_min,
+            jl.position_max,
+            min(jl.velocity_max, config.drives.speed_max),
+            jl.acceleration_max,
+        )
+        self.lock = threading.RLock()
+        self.mode = Mode.DISABLED
+        self.reason = ""
+        self.goal: Goal | None = None
+        self.motion: SplicedTrajectory | _TimedMove | None = None
+        self.measured: tuple[F64, F64, F64] | None = None  # q, q̇, effort
+        self.desired = (np.zeros(4), np.zeros(4), np.zeros(4))
+        self.effort_ff = np.zeros(4)
+        self.outputs: dict[str, bool] = dict.fromkeys(params.outputs, False)
+        self.output_events: list[tuple[float, str, bool]] = []  # (monotonic time, name, value)
+        self.max_following_error = 0.0
+        self._next_output = 0
+        self._goal_end_wait: float | None = None
+        self.t_step = 0.0  # monotonic time of the latest step
+
+    # ---- commands (any thread) ---------------------------------------------------------------
+
+    def enable(self, now: float) -> str:
+        """Hold the current position and accept commands."""
+        with self.lock:
+            if self.mode is Mode.FAULT:
+                return f"in fault ({self.reason}): call reset first"
+            if self.measured is None:
+                return "no joint state read yet"
+            if self.mode is Mode.DISABLED:
+                self._hold_measured()
+                self.mode = Mode.IDLE
+            return ""
+
+    def disable(self) -> None:
+        with self.lock:
+            self._abort_goal(ResultCode.NOT_ACTIVE, "driver disabled")
+            self.mode = Mode.DISABLED
+            self.motion = None
+
+    def reset(self, now: float) -> str:
+        """Leave FAULT, or re-synchronise an IDLE robot: hold the measured position.
+
+        After a stall or a stop far from the set-point the desired position is where the robot
+        should be, not where it is; holding the measured one lets the next goal start cleanly.
+        """
+        with self.lock:
+            if self.mode not in (Mode.FAULT, Mode.IDLE) or self.motion is not None:
+                return ""
+            if self.measured is None:
+                return "cannot reset: no joint state from the hardware"
+            self._hold_measured()
+            self.mode, self.reason = Mode.IDLE, ""
+            self.max_following_error = 0.0
+            return ""
+
+    def submit(self, plan: JointTrajectoryPlan, now: float) -> Goal:
+        """Start a goal now (or splice it into the motion in progress).
+
+        Raises:
+            GoalRejected: NOT_ACTIVE, OLD_HEADER_TIMESTAMP, DISCONTINUOUS_START, LIMIT_VIOLATED.
+        """
+        with self.lock:
+            if self.mode in (Mode.DISABLED, Mode.FAULT, Mode.STOPPING):
+                why = self.reason or "call enable"
+                raise GoalRejected(ResultCode.NOT_ACTIVE, f"driver is {self.mode.value} ({why})")
+            if plan.start + plan.duration < now:
+                raise GoalRejected(
+                    ResultCode.OLD_HEADER_TIMESTAMP,
+                    f"trajectory ended {now - plan.start - plan.duration:.3f} s ago "
+                    "(header.stamp too old)",
+                )
+            # The loop may have run since the caller read the clock: splice at the time of the
+            # desired state we hold, and start "now" trajectories from there (no skipped part).
+            now = max(now, self.t_step)
+            if plan.start_now:
+                plan.start = now
+            q, qd, qdd = self.desired
+            moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
+            splice = None
+            if plan.t[0] > 0 and plan.start >= now - 1e-9:
+                plan.prepend_state(q, qd, qdd)  # interpolate from where the robot is
+            elif moving:
+                splice = (q.copy(), qd.copy(), qdd.copy())
+            else:
+                q0 = plan.sample(max(now - plan.start, 0.0))[0]
+                jump = np.abs(q0 - q)
+                if jump.max() > self.params.start_tolerance:
+                    j = int(np.argmax(jump))
+                    raise GoalRejected(
+                        ResultCode.DISCONTINUOUS_START,
+                        f"first point is {jump[j]:.4f} rad from joint_{j + 1}'s current position "
+                        f"(start tolerance {self.params.start_tolerance} rad); start the "
+                        "trajectory at the current state or after t = 0",
+                    )
+            motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
+            peak = motion.peak_correction_acceleration()
+            if peak > self.limits.acceleration:
+                raise GoalRejected(
+                    ResultCode.DISCONTINUOUS_START,
+                    f"splicing needs {peak:.0f} rad/s^2 to join the motion in progress (limit "
+                    f"{self.limits.acceleration:.0f}): the new trajectory starts too far away",
+                )
+            self._abort_goal(
+                ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED
+            )
+            goal = Goal(plan)
+            self.goal, self.motion = goal, motion
+            self.mode = Mode.EXECUTING
+            self._next_output = 0
+            self._goal_end_wait = None
+            return goal
+
+    def cancel(self, goal: Goal, now: float) -> None:
+        """Cancel a goal: controlled stop, then the goal ends CANCELED."""
+        with self.lock:
+            if goal is self.goal and not goal.done.is_set():
+                goal.cancel_requested = True
+                self._start_stop(now, "goal canceled")
+
+    def stop(self, now: float, reason: str = "stop requested") -> None:
+        """Controlled, jerk-limited stop from the current desired state (any mode but DISABLED)."""
+        with self.lock:
+            if self.mode in (Mode.EXECUTING, Mode.IDLE, Mode.STOPPING):
+                self._start_stop(now, reason)
+
+    def home(self, now: float, home_joints: F64) -> str:
+        """Move to ``home_joints`` with a slow Ruckig move; refuses while executing a goal."""
+        with self.lock:
+            if self.mode is not Mode.IDLE:
+                return f"cannot home while {self.mode.value}"
+            q, qd, qdd = self.desired
+            p = self.params
+            traj = joint_move(
+                q,
+                home_joints,
+                AxisLimits(p.home_velocity, p.home_acceleration, p.home_jerk),
+                self.dyn,
+                qd0=qd,
+                qdd0=qdd,
+            )
+            self.motion = _TimedMove(traj, now)
+            return ""
+
+    # ---- loop (loop thread) ------------------------------------------------------------------
+
+    def step(self, now: float) -> ReturnType:
+        """One control period: read, watchdog, sample, write."""
+        with self.lock:
+            self.t_step = now
+            rc, reading = self.hw.read(now)
+            if rc is not ReturnType.OK or reading is None:
+                self._fault(now, f"hardware read failed: {self.hw.error or rc.value}")
+            else:
+                self.measured = (reading.position, reading.velocity, reading.effort)
+            if self.mode is Mode.DISABLED:
+                return rc
+            self._advance(now)
+            q, qd, qdd = self.desired
+            if self.measured is not None and rc is ReturnType.OK:
+                err = np.abs(q - self.measured[0])
+                self.max_following_error = max(self.max_following_error, float(err.max()))
+                self._supervise(now, err)
+            cmd = JointCommand(
+                q.copy(), qd.copy(), qdd.copy(), self.effort_ff.copy(), dict(self.outputs)
+            )
+            wrc = self.hw.write(now, cmd)
+            if wrc is not ReturnType.OK:
+                self._fault(now, f"hardware write failed: {self.hw.error or wrc.value}")
+            return wrc if rc is ReturnType.OK else rc
+
+    def _advance(self, now: float) -> None:
+        m = self.motion
+        if m is None:
+            return
+        q, qd, qdd, eff = m.sample(now)
+        self.desired, self.effort_ff = (q, qd, qdd), eff
+        goal = self.goal
+        if isinstance(m, SplicedTrajectory):
+            plan = m.plan
+            tau = now - plan.start
+            if goal is not None:
+                goal.progress = float(np.clip(tau / max(plan.duration, 1e-9), 0.0, 1.0))
+                while (
+                    self._next_output < len(plan.outputs)
+                    and plan.outputs[self._next_output][0] <= tau
+                ):
+                    _, name, value = plan.outputs[self._next_output]
+                    self.outputs[name] = value
+                    self.output_events.append((now, name, value))
+                    goal.fired.append((tau, name, value))
+                    self._next_output += 1
+            if tau >= plan.duration:
+                self._end_of_trajectory(now)
+        elif now >= m.end:
+            self.desired = (m.sample(m.end)[0], np.zeros(4), np.zeros(4))
+            self.motion = None
+            if self.mode is Mode.STOPPING:
+                self.mode = Mode.IDLE if not self.reason.startswith("fault") else Mode.FAULT
+                self._finish_stopped_goal()
+
+    def _end_of_trajectory(self, now: float) -> None:
+        goal, m = self.goal, self.motion
+        q, qd, _ = self.desired
+        if np.abs(qd).max() > 1e-6:
+            # ended at non-zero speed (a hand-over) and no new goal came: stop in a controlled way
+            if goal is not None:
+                goal.finish(
+                    GoalStatus.SUCCEEDED, ResultCode.SUCCESSFUL, "ended moving; controlled stop"
+                )
+            self._start_stop(now, "trajectory ended at non-zero speed")
+            return
+        self.motion = None
+        self.desired = (q, np.zeros(4), np.zeros(4))
+        self.effort_ff = m.plan.effort[-1] if m.plan.effort is not None else np.zeros(4)
+        if goal is None or goal.done.is_set():
+            self.mode = Mode.IDLE
+            return
+        self._goal_end_wait = now
+        self.mode = Mode.IDLE
+
+    def _supervise(self, now: float, err: F64) -> None:
+        goal = self.goal
+        if goal is not None and not goal.done.is_set():
+            goal.max_error = np.maximum(goal.max_error, err)
+            goal.desired = self.desired
+            goal.actual = (self.measured[0], self.measured[1], self.measured[2])
+            tol = goal.plan.path_tolerance
+            if self.mode is Mode.EXECUTING and np.any(err > tol):
+                j = int(np.argmax(err - tol))
+                msg = (
+                    f"joint_{j + 1} following error {err[j]:.4f} rad exceeds the path "
+                    f"tolerance {tol[j]:.4f} rad"
+                )
+                goal.finish(GoalStatus.ABORTED, ResultCode.PATH_TOLERANCE_VIOLATED, msg)
+                self._start_stop(now, msg)
+            elif self._goal_end_wait is not None:
+                goal.final_error = self.desired[0] - self.measured[0]
+                gtol = goal.plan.goal_tolerance
+                if np.all(err <= gtol):
+                    goal.finish(GoalStatus.SUCCEEDED, ResultCode.SUCCESSFUL)
+                    self._goal_end_wait = None
+                elif now - self._goal_end_wait > goal.plan.goal_time_tolerance:
+                    j = int(np.argmax(err - gtol))
+                    goal.finish(
+                        GoalStatus.ABORTED,
+                        ResultCode.GOAL_TOLERANCE_VIOLATED,
+                        f"joint_{j + 1} error {err[j]:.5f} rad > goal tolerance "
+                        f"{gtol[j]:.5f} rad after {goal.plan.goal_time_tolerance} s",
+                    )
+                    self._goal_end_wait = None
+        if self.mode is not Mode.FAULT and err.max() > self.params.following_error_limit:
+            j = int(np.argmax(err))
+            self._fault(
+                now,
+                f"watchdog: joint_{j + 1} following error {err[j]:.4f} rad beyond "
+                f"{self.params.following_error_limit} rad (stalled axis?)",
+            )
+
+    # ---- internals ---------------------------------------------------------------------------
+
+    def _hold_measured(self) -> None:
+        q = self.measured[0].copy()
+        self.desired = (q, np.zeros(4), np.zeros(4))
+        self.motion = None
+        try:
+            X = self.dyn.kin.pose_from_joints(q)
+            self.effort_ff = self.dyn.gravity_torques(X, q)
+        except Exception:
+            self.effort_ff = np.zeros(4)
+
+    def _start_stop(self, now: float, reason: str) -> None:
+        q, qd, qdd = self.desired
+        p = self.params
+        if np.abs(qd).max() < 1e-9 and np.abs(qdd).max() < 1e-9:
+            self.motion = None
+            if self.mode is not Mode.FAULT:
+                self.mode = Mode.IDLE
+            self.reason = reason if self.mode is Mode.FAULT else ""
+            self._finish_stopped_goal(reason)
+            return
+        lim = AxisLimits(p.stop_velocity, p.stop_acceleration, p.stop_jerk)
+        self.motion = _TimedMove(stop_move(q, qd, qdd, lim, self.dyn), now)
+        self.effort_ff = np.zeros(4)
+        if self.mode is not Mode.FAULT:
+            self.mode = Mode.STOPPING
+            self.reason = reason
+        self._stop_reason = reason
+
+    def _finish_stopped_goal(self, reason: str | None = None) -> None:
+        goal = self.goal
+        if goal is None or goal.done.is_set():
+            return
+        why = reason or getattr(self, "_stop_reason", "") or self.reason
+        if goal.cancel_requested:
+            goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, f"canceled: {why}")
+        elif self.mode is Mode.FAULT or why.startswith("fault"):
+            goal.finish(GoalStatus.ABORTED, ResultCode.HARDWARE_ERROR, why)
+        else:
+            goal.finish(GoalStatus.ABORTED, ResultCode.STOPPED, why)
+
+    def _abort_goal(
+        self, code: ResultCode, msg: str, status: GoalStatus = GoalStatus.ABORTED
+    ) -> None:
+        if self.goal is not None and not self.goal.done.is_set():
+            self.goal.finish(status, code, msg)
+
+    def _fault(self, now: float, reason: str) -> None:
+        if self.mode is Mode.FAULT:
+            return
+        was_disabled = self.mode is Mode.DISABLED
+        self.mode = Mode.FAULT
+        self.reason = f"fault: {reason}"
+        if self.goal is not None and not self.goal.done.is_set():
+            code = ResultCode.HARDWARE_ERROR if "hardware" in reason else ResultCode.STOPPED
+            self.goal.finish(GoalStatus.ABORTED, code, self.reason)
+        if not was_disabled:
+            self._start_stop(now, self.reason)

@@ -1,0 +1,303 @@
+"""Mock hardware with two fidelities and fault injection (registered as ``mock``).
+
+*ideal*: the measured state is the commanded one (like ros2_control's mock_components), held
+over the period with the commanded velocity and acceleration; the reported effort is the model
+torque of the commanded motion.
+
+*servo*: what a real drive and the robot would do. Per axis a PID with velocity and acceleration
+feed-forward (thesis §2.5.2: proportional/derivative, an integral on the position error with a
+clamp, feed-forwards to limit the following error) computes a torque, saturated at the drive
+limit; the torque drives the motor + gear inertia and the robot's simplified dynamics with the
+configured payload (``Dynamics.joint_space_model``: q̈ = A⁻¹(τ − b), b with dry and viscous
+friction). The effort reported is the torque the drive applied. Positions are quantised by the
+encoder and may carry seeded noise.
+
+Faults (parameters, or ``inject(...)`` at run time, for tests): ``stall_axis`` (an axis locks:
+its velocity is forced to 0), ``encoder_dropout`` (read fails with ERROR), ``latency_cycles``
+(commands take effect N cycles late), ``torque_scale`` (drive limit reduced).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..config import RobotConfig
+from ..dynamics import Dynamics
+from ..errors import HardwareError
+from .interface import HardwareInterface, JointCommand, JointReading, ReturnType
+
+__all__ = ["MockHardware", "MockParams"]
+
+
+@dataclass(frozen=True, slots=True)
+class MockParams:
+    """Mock parameters (driver parameters ``hardware.<name>``). SI units, per axis gains.
+
+    Default gains: the drive closes a position loop at ≈ 60 Hz on the arm inertia with the
+    velocity and acceleration feed-forwards of §2.5.2 and the planner's torque feed-forward.
+    """
+
+    fidelity: str = "servo"  # "ideal" | "servo"
+    kp: float = 30000.0  # [N·m/rad]
+    ki: float = 3.0e5  # [N·m/(rad·s)]
+    kd: float = 350.0  # [N·m·s/rad]
+    integral_limit: float = 5.0  # clamp of the integral term [N·m] (kept small, §2.5.2)
+    kv_ff: float = 1.0  # velocity feed-forward gain on f_v q̇_d [-]
+    ka_ff: float = 1.0  # acceleration feed-forward gain on i_act q̈_d [-] (if no effort FF)
+    encoder_counts: int = 2**20  # motor encoder counts per motor turn
+    gear_ratio: float = 21.0
+    noise_std: float = 0.0  # position noise [rad]
+    seed: int = 0
+    substeps: int = 2  # integration steps per control period
+    model_every: int = 4  # refresh the plant's A(q), b(q, q̇) every N control periods
+    model_mismatch: float = 0.05  # plant inertias/masses = model × (1 + mismatch)
+    initial_position: tuple[float, float, float, float] | None = None  # default: mid-workspace
+    stall_axis: int = 0  # 1..4, 0 = none
+    encoder_dropout: bool = False
+    latency_cycles: int = 0
+    torque_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.fidelity not in ("ideal", "servo"):
+            raise HardwareError(f"mock.fidelity = {self.fidelity!r}: must be 'ideal' or 'servo'")
+        for name in (
+            "kp",
+            "kd",
+            "integral_limit",
+            "encoder_counts",
+            "gear_ratio",
+            "substeps",
+            "model_every",
+        ):
+            if not getattr(self, name) > 0:
+                raise HardwareError(f"mock.{name} = {getattr(self, name)!r}: must be > 0")
+        if not 0 <= self.stall_axis <= 4:
+            raise HardwareError(f"mock.stall_axis = {self.stall_axis}: must be 0 (none) or 1..4")
+        if self.latency_cycles < 0 or not 0 < self.torque_scale <= 1.0:
+            raise HardwareError("mock.latency_cycles must be >= 0 and torque_scale in (0, 1]")
+
+
+class MockHardware(HardwareInterface):
+    """A physically honest stand-in for the drives and the robot (see module docstring)."""
+
+    def __init__(self) -> None:
+        self.params = MockParams()
+        self.active = False
+        self.outputs: dict[str, bool] = {}
+        self.output_log: list[tuple[float, str, bool]] = []  # (time, name, value)
+
+    # ---- lifecycle -------------------------------------------------------------------------
+
+    def configure(self, config: RobotConfig, params: dict[str, Any]) -> None:
+        try:
+            fields = set(MockParams.__dataclass_fields__)
+            unknown = set(params) - fields
+            if unknown:
+                raise HardwareError(
+                    f"mock: unknown parameter(s) {sorted(unknown)} (allowed: {sorted(fields)})"
+                )
+            cast = {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}
+            self.params = MockParams(**cast)
+        except TypeError as err:
+            raise HardwareError(f"mock: bad parameter: {err}") from err
+        self.config = config
+        self.dyn = Dynamics(config)
+        self.kin = self.dyn.kin
+        # The simulated robot is not the model the driver plans with: its inertias and masses
+        # are off by `model_mismatch` (an identified model is never exact).
+        g = 1.0 + self.params.model_mismatch
+        dp = config.dynamics
+        self.plant = Dynamics(
+            replace(config, dynamics=replace(dp, i_act=dp.i_act * g, m1=dp.m1 * g, m2=dp.m2 * g)),
+            self.kin,
+        )
+        self._model_age = self.params.model_every
+        self._A = np.eye(4)
+        self._b_nf = np.zeros(4)
+        self._Minv = np.eye(4)
+        self._Minv_key: tuple[int, float] | None = None
+        q0 = self.params.initial_position
+        if q0 is None:
+            q0 = tuple(self.kin.joints_from_pose(self.kin.home_pose))
+        self.q = np.array(q0, dtype=float)
+        self.qd = np.zeros(4)
+        self.tau = np.zeros(4)
+        self.integral = np.zeros(4)
+        self.X = self.kin.pose_from_joints(self.q)
+        self.cmd = JointCommand(self.q.copy())
+        self.queue: deque[JointCommand] = deque()
+        self.rng = np.random.default_rng(self.params.seed)
+        self.resolution = 2 * math.pi / (self.params.encoder_counts * self.params.gear_ratio)
+        self.t_last: float | None = None
+        self.t_cmd: float | None = None
+        self.error = ""
+
+    def activate(self) -> None:
+        self.active = True
+        self.integral[:] = 0.0
+        self.cmd = JointCommand(self.q.copy())
+        self.t_last = self.t_cmd = None
+
+    def deactivate(self) -> None:
+        self.active = False
+        self.qd[:] = 0.0
+
+    @classmethod
+    def parameter_defaults(cls) -> dict[str, Any]:
+        defaults = MockParams()
+        return {
+            name: getattr(defaults, name)
+            for name in MockParams.__dataclass_fields__
+            if getattr(defaults, name) is not None
+        }
+
+    def inject(self, **faults: Any) -> None:
+        """Change fault parameters at run time (stall_axis, encoder_dropout, ...)."""
+        self.params = replace(self.params, **faults)
+
+    # ---- loop ------------------------------------------------------------------------------
+
+    def read(self, now: float) -> tuple[ReturnType, JointReading | None]:
+        # The plant evolved since the last call under the command it was given: advance it to
+        # `now` first, so late or early periods are simulated with their true length.
+        if self._advance(now) is ReturnType.ERROR:
+            return ReturnType.ERROR, None
+        if self.params.encoder_dropout:
+            self.error = "encoder dropout: no position from the encoders"
+            return ReturnType.ERROR, None
+        q = np.round(self.q / self.resolution) * self.resolution
+        if self.params.noise_std > 0:
+            q = q + self.rng.normal(0.0, self.params.noise_std, 4)
+        return ReturnType.OK, JointReading(q, self.qd.copy(), self.tau.copy())
+
+    def write(self, now: float, command: JointCommand) -> ReturnType:
+        for name, value in command.outputs.items():
+            if self.outputs.get(name, False) != value:  # outputs start off
+                self.outputs[name] = value
+                self.output_log.append((now, name, value))
+        rc = self._advance(now)
+        self.queue.append(command)
+        while len(self.queue) > self.params.latency_cycles:
+            self.cmd = self.queue.popleft()
+        self.t_cmd = now
+        return rc
+
+    def _advance(self, now: float) -> ReturnType:
+        """Simulate from the last call to ``now`` under the current command."""
+        if self.t_last is None:
+            self.t_last = now
+        dt = min(now - self.t_last, 0.05)
+        if not self.active or dt <= 0.0:
+            self.t_last = max(self.t_last, now)
+            return ReturnType.OK
+        self.t_last = now
+        if self.params.fidelity == "ideal":
+            # the command is the state at its time; the robot moves on with the commanded
+            # velocity and acceleration (second-order hold) until the next command
+            tc = now - self.t_cmd if self.t_cmd is not None else dt
+            qdd = np.asarray(self.cmd.acceleration, dtype=float)
+            qd = np.asarray(self.cmd.velocity, dtype=float)
+            self.q = np.asarray(self.cmd.position, dtype=float) + qd * tc + 0.5 * qdd * tc * tc
+            self.qd = qd + qdd * tc
+            if not self._refresh_model():
+                return ReturnType.ERROR
+            self.tau = self._A @ qdd + self._b_nf + self._friction(self.qd)
+            return ReturnType.OK
+        return self._servo(dt, now)
+
+    def _refresh_model(self) -> bool:
+        """Refresh the plant's A(q) and gravity/velocity terms every ``model_every`` periods.
+
+        They change slowly; a 1 kHz loop cannot afford the full model each period in Python.
+        """
+        if self._model_age >= self.params.model_every:
+            try:
+                self.X = self.kin.dgm_one(self.q, self.X).pose
+                self._A, b = self.plant.joint_space_model(self.X, self.q, self.qd)
+            except Exception as err:
+                self.error = f"mock: robot model failed at q = {self.q.tolist()}: {err}"
+                return False
+            self._b_nf = b - self._friction(self.qd)
+            self._model_age = 0
+        self._model_age += 1
+        return True
+
+    def _servo(self, dt: float, now: float) -> ReturnType:
+        p = self.params
+        cfg = self.config
+        cmd = self.cmd
+        limit = cfg.drives.torque_peak * p.torque_scale
+        if not self._refresh_model():
+            return ReturnType.ERROR
+        A = self._A
+        ff = np.asarray(cmd.effort, dtype=float)
+        if not np.any(ff):
+            ff = p.ka_ff * cfg.dynamics.i_act * np.asarray(cmd.acceleration)
+        ff = ff + p.kv_ff * cfg.dynamics.f_v * np.asarray(cmd.velocity)
+        n = max(p.substeps, math.ceil(dt / 5e-4 - 1e-6))  # ≤ 0.5 ms integration steps
+        h = round(dt / n, 5)  # 10 µs grid: the implicit-step matrix is reused across periods
+        if h <= 0.0:
+            return ReturnType.OK
+        q_cmd0 = np.asarray(cmd.position, dtype=float)
+        v_cmd = np.asarray(cmd.velocity, dtype=float)
+        a_cmd = np.asarray(cmd.acceleration, dtype=float)
+        t0 = (now - dt) - (self.t_cmd if self.t_cmd is not None else now - dt)
+        for k in range(n):
+            # the drive interpolates the set-point after its time (second-order hold)
+            tk = t0 + (k + 1) * h
+            q_ref = q_cmd0 + v_cmd * tk + 0.5 * a_cmd * tk * tk
+            v_ref = v_cmd + a_cmd * tk
+            e = q_ref - self.q
+            self.integral = np.clip(
+                self.integral + p.ki * e * h, -p.integral_limit, p.integral_limit
+            )
+            rest = self.integral + ff - self._b_nf - self._friction(self.qd)
+            # Implicit in the PD terms (the drive's stiff loop would make explicit Euler ring):
+            # (A + h Kd + h² Kp) q̇⁺ = A q̇ + h (Kp e + Kd v_ref + rest)
+            if self._Minv_key != (id(A), h):
+                self._Minv = np.linalg.inv(A + (h * p.kd + h * h * p.kp) * np.eye(4))
+                self._Minv_key = (id(A), h)
+            qd_new = self._Minv @ (A @ self.qd + h * (p.kp * e + p.kd * v_ref + rest))
+            tau = p.kp * (e - h * qd_new) + p.kd * (v_ref - qd_new) + self.integral + ff
+            if np.any(np.abs(tau) > limit):  # saturated drive: the torque is what it is
+                tau = np.clip(tau, -limit, limit)
+                qd_new = self.qd + h * np.linalg.solve(
+                    A, tau - self._b_nf - self._friction(self.qd)
+                )
+            self.qd = qd_new
+            if p.stall_axis:
+                self.qd[p.stall_axis - 1] = 0.0
+            self.q = self.q + self.qd * h
+        self.tau = tau
+        if not np.all(np.isfinite(self.q)):
+            self.error = "servo mock: the simulation diverged"
+            return ReturnType.ERROR
+        return ReturnType.OK
+
+    def _friction(self, qd: np.ndarray) -> np.ndarray:
+        dp = self.plant.params
+        return dp.f_s * np.sign(qd) + dp.f_v * qd
+
+    def status(self) -> dict[str, str]:
+        p = self.params
+        return {
+            "error": self.error,
+            "fidelity": p.fidelity,
+            "active": str(self.active),
+            "faults": ", ".join(
+                f"{k}={getattr(p, k)}"
+                for k, default in (
+                    ("stall_axis", 0),
+                    ("encoder_dropout", False),
+                    ("latency_cycles", 0),
+                    ("torque_scale", 1.0),
+                )
+                if getattr(p, k) != default
+            )
+            or "none",
+        }

@@ -1,0 +1,1 @@
+"""rclpy nodes of par4_driver (thin adapters: parameters, topics, services, actions)."""

@@ -1,0 +1,170 @@
+"""The control core without ROS: splicing continuity, stop limits, outputs, goal outcomes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PICK, PLACE, adept_from_home
+
+from par4_driver.control import Controller, ControllerParams, GoalStatus, Mode
+from par4_driver.execution import GoalRejected, ResultCode, plan_from_points
+from par4_driver.hardware.mock import MockHardware
+from par4_planner.cycle import Law, MoveOptions, plan_move
+
+DT = 1e-3
+
+
+def make(dyn, fidelity: str = "ideal"):  # noqa: ANN201
+    hw = MockHardware()
+    hw.configure(dyn.config, {"fidelity": fidelity})
+    hw.activate()
+    ctl = Controller(dyn.config, hw, ControllerParams())
+    ctl.step(0.0)
+    assert ctl.enable(0.0) == ""
+    return ctl, hw
+
+
+def plan_of(ctl, samples, start: float, outputs=()):  # noqa: ANN001, ANN201
+    plan = plan_from_points(
+        ["joint_1", "joint_2", "joint_3", "joint_4"],
+        samples.t.tolist(),
+        samples.q.tolist(),
+        samples.qd.tolist(),
+        samples.qdd.tolist(),
+        samples.tau.tolist(),
+        ctl.limits,
+        outputs=outputs,
+        known_outputs=ctl.params.outputs,
+    )
+    plan.start = start
+    return plan
+
+
+def run(ctl, t0: float, t1: float, log: list) -> float:  # noqa: ANN001
+    t = t0
+    while t < t1:
+        t += DT
+        ctl.step(t)
+        log.append((t, *(a.copy() for a in ctl.desired), ctl.measured[0].copy()))
+    return t
+
+
+def test_splice_keeps_position_velocity_acceleration_continuous(dyn) -> None:
+    ctl, _ = make(dyn)
+    a, b = adept_from_home(dyn)
+    log: list = []
+    g1 = ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED
+    g2 = ctl.submit(plan_of(ctl, b.samples, t), t)
+    t = run(ctl, t, t + 0.5 * b.duration, log)
+    other = plan_move(
+        dyn.config,
+        PICK,
+        np.array([0.0, 0.2, -0.6, 0.3]),
+        MoveOptions(law=Law.TIME_OPTIMAL),
+        dynamics=dyn,
+    )
+    k0 = len(log)
+    g3 = ctl.submit(plan_of(ctl, other.samples, t), t)
+    assert g2.status is GoalStatus.PREEMPTED
+    assert g2.code is ResultCode.PREEMPTED
+    t = run(ctl, t, t + other.duration + 0.1, log)
+    assert g3.status is GoalStatus.SUCCEEDED, g3.message
+    q = np.array([e[1] for e in log])
+    qd = np.array([e[2] for e in log])
+    qdd = np.array([e[3] for e in log])
+    sl = slice(k0 - 20, k0 + 80)  # around the splice
+    jmax = dyn.config.joint_limits.acceleration_max
+    assert np.abs(np.diff(q[sl], axis=0)).max() <= np.abs(qd[sl]).max() * DT * 1.05
+    assert np.abs(np.diff(qd[sl], axis=0)).max() <= np.abs(qdd[sl]).max() * DT * 1.05
+    assert np.abs(qdd[sl]).max() <= jmax
+    np.testing.assert_allclose(q[-1], other.samples.q[-1], atol=1e-9)
+
+
+def test_stop_is_jerk_limited_and_ends_at_rest(dyn) -> None:
+    ctl, _ = make(dyn, "servo")
+    a, b = adept_from_home(dyn)
+    log: list = []
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.05, log)
+    goal = ctl.submit(plan_of(ctl, b.samples, t), t)
+    k_peak = int(np.argmax(np.abs(b.samples.qd).max(axis=1)))
+    t = run(ctl, t, t + b.samples.t[k_peak], log)
+    k0 = len(log)
+    ctl.stop(t, "test stop")
+    assert ctl.mode is Mode.STOPPING
+    t = run(ctl, t, t + 0.3, log)
+    assert ctl.mode is Mode.IDLE
+    assert goal.code is ResultCode.STOPPED
+    assert "test stop" in goal.message
+    qd = np.array([e[2] for e in log[k0 - 1 :]])
+    qdd = np.array([e[3] for e in log[k0 - 1 :]])
+    p = ctl.params
+    assert np.abs(qd[0]).max() > 5.0
+    assert np.abs(qd[-1]).max() < 1e-9
+    assert np.abs(qdd).max() <= p.stop_acceleration * (1 + 1e-9)
+    assert np.abs(np.diff(qdd, axis=0)).max() / DT <= p.stop_jerk * 1.001
+    assert np.abs(ctl.hw.tau).max() <= dyn.config.drives.torque_peak
+
+
+def test_outputs_fire_at_their_time(dyn) -> None:
+    ctl, hw = make(dyn)
+    a, _ = adept_from_home(dyn)
+    goal = ctl.submit(
+        plan_of(ctl, a.samples, 0.0, [(0.02, "vacuum", True), (0.0555, "vacuum", False)]), 0.0
+    )
+    run(ctl, 0.0, a.duration + 0.05, [])
+    assert [(round(t, 4), v) for t, _, v in goal.fired] == [(0.02, True), (0.056, False)]
+    assert [v for _, _, v in hw.output_log] == [True, False]
+    for (t, _, _), want in zip(hw.output_log, (0.02, 0.0555), strict=True):
+        assert want <= t <= want + DT + 1e-12
+
+
+def test_rejections_without_ros(dyn) -> None:
+    ctl, _ = make(dyn)
+    q0 = ctl.desired[0]
+    names = ["joint_1", "joint_2", "joint_3", "joint_4"]
+    with pytest.raises(GoalRejected) as err:
+        plan_from_points(names, [0.1, 0.1], [q0.tolist()] * 2, [], [], [], ctl.limits)
+    assert err.value.code is ResultCode.NON_MONOTONIC_TIME
+    with pytest.raises(GoalRejected) as err:
+        plan_from_points(names, [0.1], [[0.0, 0.0, 0.0]], [], [], [], ctl.limits)
+    assert err.value.code is ResultCode.INVALID_GOAL
+    jump = plan_from_points(names, [0.0, 0.5], [(q0 + 0.3).tolist()] * 2, [], [], [], ctl.limits)
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(jump, 0.0)
+    assert err.value.code is ResultCode.DISCONTINUOUS_START
+    ctl.disable()
+    ok = plan_from_points(names, [0.5], [q0.tolist()], [], [], [], ctl.limits)
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(ok, 0.0)
+    assert err.value.code is ResultCode.NOT_ACTIVE
+
+
+def test_stalled_axis_trips_the_watchdog_and_reset_recovers(dyn) -> None:
+    ctl, hw = make(dyn, "servo")
+    a, b = adept_from_home(dyn)
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.05, [])
+    hw.inject(stall_axis=2)
+    goal = ctl.submit(plan_of(ctl, b.samples, t), t)
+    t = run(ctl, t, t + b.duration, [])
+    # the goal's path tolerance catches the stall first: abort and controlled stop
+    assert goal.code is ResultCode.PATH_TOLERANCE_VIOLATED
+    assert "joint_2 following error" in goal.message
+    assert ctl.mode in (Mode.IDLE, Mode.FAULT)
+    hw.inject(stall_axis=0)
+    assert ctl.reset(t) == ""
+    assert ctl.mode is Mode.IDLE
+    X = dyn.kin.pose_from_joints(ctl.desired[0])
+    back = plan_move(
+        dyn.config,
+        np.r_[X[:3], dyn.kin.tool_yaw(X[3])],
+        PLACE,
+        MoveOptions(law=Law.TIME_OPTIMAL),
+        dynamics=dyn,
+    )
+    g = ctl.submit(plan_of(ctl, back.samples, t), t)
+    run(ctl, t, t + back.duration + 0.1, [])
+    assert g.status is GoalStatus.SUCCEEDED, g.message

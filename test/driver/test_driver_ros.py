@@ -1,0 +1,353 @@
+"""Driver and state node, as real processes: lifecycle, cycles, rejections, splice, stop, faults."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from conftest import (
+    JOINTS,
+    PICK,
+    PLACE,
+    adept_from_home,
+    home_joints,
+    output,
+    params_file,
+    trajectory_msg,
+)
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rosutil import spinning, wait_until
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from par4_driver.conversions import point_msg
+from par4_driver.execution import ResultCode
+from par4_planner.cycle import Law, MoveOptions, plan_move
+
+
+def test_lifecycle_transitions(ros_process, ros_node, tmp_path) -> None:
+    pf = params_file(tmp_path, {"auto_start": False})
+    proc = ros_process("driver", params_file=pf)
+    node = ros_node("lifecycle_test")
+    get = node.create_client(GetState, "par4_driver/get_state")
+    change = node.create_client(ChangeState, "par4_driver/change_state")
+    states: list[JointState] = []
+    node.create_subscription(JointState, "joint_states", states.append, 50)
+    with spinning(node):
+        assert get.wait_for_service(timeout_sec=20)
+
+        def state() -> str:
+            return get.call(GetState.Request(), timeout_sec=5).current_state.label
+
+        def transition(tid: int) -> bool:
+            req = ChangeState.Request()
+            req.transition.id = tid
+            return change.call(req, timeout_sec=10).success
+
+        assert state() == "unconfigured"
+        assert transition(Transition.TRANSITION_CONFIGURE)
+        assert state() == "inactive"
+        assert not states  # nothing is published before activation
+        assert transition(Transition.TRANSITION_ACTIVATE)
+        assert state() == "active"
+        wait_until(lambda: len(states) > 20, 10, "joint_states while active")
+        assert transition(Transition.TRANSITION_DEACTIVATE)
+        t_off = node.get_clock().now().nanoseconds * 1e-9
+        assert state() == "inactive"
+        proc.wait_for_output(r"configured: robot 'par4'", 1)
+        assert transition(Transition.TRANSITION_CLEANUP)
+        assert state() == "unconfigured"
+        time.sleep(0.3)  # asserting an absence: give a late message time to show up
+        late = [m for m in states if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t_off]
+        assert late == []  # publication stopped with the loop
+
+
+def test_unknown_plugin_fails_configure_with_names(ros_process, tmp_path) -> None:
+    pf = params_file(tmp_path, hardware={"plugin": "ethercat_imaginary"})
+    proc = ros_process("driver", params_file=pf)
+    line = proc.wait_for_output(r"configure failed", 20)
+    assert "ethercat_imaginary" in line.string
+    assert "installed: ['mock']" in line.string
+
+
+def test_bad_plugin_parameter_fails_configure(ros_process, tmp_path) -> None:
+    pf = params_file(tmp_path, hardware={"fidelity": "perfect"})
+    proc = ros_process("driver", params_file=pf)
+    line = proc.wait_for_output(r"configure failed", 20)
+    assert "'perfect'" in line.string
+
+
+def _path_error(client, dyn, moves, start_times) -> float:  # noqa: ANN001
+    """Largest distance of the received tcp_pose positions to the planned Cartesian paths."""
+    dense = np.vstack([m.trajectory.sample(1e-5).X[:, :3] for m in moves])
+    pts = np.array(
+        [
+            [p.pose.position.x, p.pose.position.y, p.pose.position.z]
+            for p in client.poses
+            if p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 >= start_times[0]
+        ]
+    )
+    assert len(pts) > 20, "no tcp_pose received during the motion"
+    d = np.empty(len(pts))
+    for k in range(0, len(pts), 256):
+        chunk = pts[k : k + 256]
+        d[k : k + 256] = np.min(np.linalg.norm(chunk[:, None, :] - dense[None], axis=2), axis=1)
+    return float(d.max())
+
+
+@pytest.mark.parametrize("fidelity", ["ideal", "servo"])
+def test_adept_cycle_through_action(driver, dyn, fidelity) -> None:
+    client = driver(hardware={"fidelity": fidelity})
+    a, b = adept_from_home(dyn)
+    t0 = client.node.get_clock().now().nanoseconds * 1e-9
+    res = client.result(client.send(trajectory_msg(a.samples)))
+    assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    res = client.result(client.send(trajectory_msg(b.samples)))
+    assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    assert len(client.feedback) > 3
+    fb = client.feedback[-1]
+    assert list(fb.joint_names) == JOINTS
+    assert 0.0 < fb.progress <= 1.0
+    wait_until(lambda: len(client.poses) > 0, 5, "tcp_pose")
+    # joint_states reach the test a little after the result: wait for the one at the end
+    wait_until(
+        lambda: np.abs(client.latest_q() - b.samples.q[-1]).max() < 2e-3,
+        5,
+        "joint_states at the goal",
+    )
+    max_err_deg = math.degrees(max(res.max_following_error))
+    err = _path_error(client, dyn, [a, b], [t0])
+    if fidelity == "ideal":
+        assert err <= 1e-4  # tcp_pose on the planned path within 0.1 mm
+        assert max_err_deg < 0.02  # loop-timing jitter only
+    else:
+        assert err <= 1e-3
+        assert max_err_deg <= 0.2  # thesis prototype: 0.18 deg in motion
+
+
+def test_every_invalid_goal_is_rejected_with_its_code(driver, dyn) -> None:
+    client = driver(hardware={"fidelity": "ideal"})
+    q0 = home_joints(dyn)
+
+    def traj(points, names=JOINTS) -> JointTrajectory:  # noqa: ANN001
+        msg = JointTrajectory()
+        msg.joint_names = list(names)
+        msg.points = points
+        return msg
+
+    good = [point_msg(q0, np.zeros(4), t=0.1), point_msg(q0 + 0.01, np.zeros(4), t=0.3)]
+    nan = [point_msg(q0, t=0.1), point_msg(np.array([q0[0], np.nan, q0[2], q0[3]]), t=0.2)]
+    back = [point_msg(q0, t=0.2), point_msg(q0 + 0.01, t=0.1)]
+    far = [point_msg(q0 + np.array([0, 0, 3.0, 0]), t=0.5)]
+    jump = [point_msg(q0 + 0.2, np.zeros(4), t=0.0), point_msg(q0 + 0.2, np.zeros(4), t=0.5)]
+    cases = [
+        (traj(good, ["joint_1", "joint_2", "joint_3", "elbow"]), ResultCode.INVALID_JOINTS, ()),
+        (traj(good, ["joint_1", "joint_1", "joint_3", "joint_4"]), ResultCode.INVALID_JOINTS, ()),
+        (traj([]), ResultCode.INVALID_GOAL, ()),
+        (traj(nan), ResultCode.INVALID_GOAL, ()),
+        (traj(back), ResultCode.NON_MONOTONIC_TIME, ()),
+        (traj(far), ResultCode.LIMIT_VIOLATED, ()),
+        (traj(jump), ResultCode.DISCONTINUOUS_START, ()),
+        (traj(good), ResultCode.INVALID_GOAL, (output(0.1, "laser", True),)),
+    ]
+    for msg, code, outs in cases:
+        res = client.result(client.send(msg, outs))
+        assert res.error_code == code, (code.name, res.error_string)
+        assert res.error_string
+    old = traj(good)
+    ns = client.node.get_clock().now().nanoseconds - 5 * 10**9
+    old.header.stamp.sec, old.header.stamp.nanosec = ns // 10**9, ns % 10**9
+    res = client.result(client.send(old))
+    assert res.error_code == ResultCode.OLD_HEADER_TIMESTAMP, res.error_string
+    # the driver kept running and still executes a valid goal
+    res = client.result(client.send(traj(good)))
+    assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+
+
+def test_new_goal_splices_without_jump(driver, dyn) -> None:
+    client = driver(hardware={"fidelity": "ideal"}, driver_params={"joint_states_rate": 1000.0})
+    a, _ = adept_from_home(dyn)
+    client.result(client.send(trajectory_msg(a.samples)))
+    # a slow first move (40 m/s²), so the second goal surely arrives while it runs
+    b = plan_move(
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=40.0), dynamics=dyn
+    )
+    # a different goal from PICK to a new place, starting "now" (t = 0): it must splice
+    other = plan_move(
+        dyn.config,
+        PICK,
+        np.array([0.0, 0.2, -0.6, 0.3]),
+        MoveOptions(law=Law.TIME_OPTIMAL),
+        dynamics=dyn,
+    )
+    other_msg = trajectory_msg(other.samples)
+    first = client.send(trajectory_msg(b.samples))
+    wait_until(
+        lambda: len(client.feedback) > 0 and client.feedback[-1].progress > 0.3,
+        5,
+        "first goal under way",
+    )
+    n0 = len(client.joint_states)
+    second = client.send(other_msg)
+    res1 = client.result(first)
+    assert res1.error_code == ResultCode.PREEMPTED
+    res2 = client.result(second)
+    assert res2.error_code == ResultCode.SUCCESSFUL, res2.error_string
+    js = client.joint_states[max(n0 - 50, 0) :]
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in js])
+    q = np.array([[m.position[m.name.index(n)] for n in JOINTS] for m in js])
+    qd = np.array([[m.velocity[m.name.index(n)] for n in JOINTS] for m in js])
+    dt = np.diff(t)
+    ok = dt > 2e-4
+    # position: no step larger than the speed allows; velocity: no step beyond the accel limit
+    assert np.max(np.abs(np.diff(q, axis=0))[ok] / dt[ok, None]) <= 1.2 * np.abs(qd).max() + 0.5
+    accel = np.abs(np.diff(qd, axis=0))[ok] / dt[ok, None]
+    assert accel.max() <= dyn.config.joint_limits.acceleration_max
+    wait_until(
+        lambda: np.abs(client.latest_q() - other.samples.q[-1]).max() < 2e-3,
+        5,
+        "joint_states at the spliced goal's end",
+    )
+
+
+def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
+    client = driver(hardware={"fidelity": "servo"})
+    a, b = adept_from_home(dyn)
+    client.result(client.send(trajectory_msg(a.samples)))
+    # start 0.5 s from now, so the stop can be timed at the fastest instant of the move
+    k_peak = int(np.argmax(np.abs(b.samples.qd).max(axis=1)))
+    start = client.node.get_clock().now().nanoseconds * 1e-9 + 0.5
+    handle = client.send(trajectory_msg(b.samples, start_delay=0.5, node=client.node))
+    t_stop = start + b.samples.t[k_peak] - 0.004  # the service call takes a few ms
+    wait_until(
+        lambda: client.node.get_clock().now().nanoseconds * 1e-9 >= t_stop,
+        5,
+        "the fastest instant",
+        poll=2e-4,
+    )
+    assert client.call(client.stop).success
+    res = client.result(handle)
+    assert res.error_code == ResultCode.STOPPED
+    assert "stop service" in res.error_string
+
+    def stamp(m) -> float:  # noqa: ANN001
+        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    # the test process may lag behind 1 kHz joint_states: select by stamp, not arrival
+    wait_until(lambda: stamp(client.joint_states[-1]) > t_stop + 0.4, 10, "states after stop")
+    js = [m for m in client.joint_states if t_stop - 0.002 <= stamp(m) <= t_stop + 0.4]
+    qd = np.array([[m.velocity[m.name.index(n)] for n in JOINTS] for m in js])
+    eff = np.array([[m.effort[m.name.index(n)] for n in JOINTS] for m in js])
+    assert np.abs(qd[0]).max() > 2.0  # it was moving fast
+    assert np.abs(qd[-1]).max() < 0.05  # and it stopped
+    assert np.abs(eff).max() <= dyn.config.drives.torque_peak
+    t = np.array([stamp(m) for m in js])
+    acc = np.diff(qd, axis=0) / np.maximum(np.diff(t), 1e-4)[:, None]
+    assert np.abs(acc).max() <= 1.3 * 1000.0  # stop_acceleration (servo adds a little)
+    # and the driver takes new work
+    assert client.call(client.home).success
+
+
+def _set_hw_param(node, name: str, value) -> None:  # noqa: ANN001
+    cli = node.create_client(SetParameters, "par4_driver/set_parameters")
+    assert cli.wait_for_service(timeout_sec=10)
+    pv = ParameterValue()
+    if isinstance(value, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    else:
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, int(value)
+    req = SetParameters.Request(parameters=[Parameter(name=f"hardware.{name}", value=pv)])
+    res = cli.call(req, timeout_sec=10)
+    assert res.results[0].successful, res.results[0].reason
+
+
+@pytest.mark.parametrize(
+    ("fault", "value", "code", "words"),
+    [
+        ("stall_axis", 3, ResultCode.PATH_TOLERANCE_VIOLATED, "joint_3 following error"),
+        ("encoder_dropout", True, ResultCode.HARDWARE_ERROR, "encoder dropout"),
+    ],
+)
+def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, words) -> None:
+    client = driver(hardware={"fidelity": "servo"})
+    a, b = adept_from_home(dyn)
+    client.result(client.send(trajectory_msg(a.samples)))
+    handle = client.send(trajectory_msg(b.samples))
+    wait_until(lambda: client.feedback and client.feedback[-1].progress > 0.3, 5, "in motion")
+    _set_hw_param(client.node, fault, value)
+    res = client.result(handle)
+    assert res.error_code == code, res.error_string
+    assert words in res.error_string
+    # refused while in fault, with the reason
+    refused = client.result(client.send(trajectory_msg(a.samples)))
+    assert refused.error_code == ResultCode.NOT_ACTIVE
+    assert "fault" in refused.error_string
+    _set_hw_param(client.node, fault, 0 if fault == "stall_axis" else False)
+    wait_until(lambda: client.call(client.enable).success, 5, "reset after the fault")
+    t_enabled = client.node.get_clock().now().nanoseconds * 1e-9
+
+    def last_stamp() -> float:
+        m = client.joint_states[-1]
+        return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+    wait_until(lambda: last_stamp() > t_enabled + 0.05, 5, "joint states after the reset")
+    q = client.latest_q()
+    X = dyn.kin.pose_from_joints(q)
+    back = plan_move(
+        dyn.config,
+        np.r_[X[:3], dyn.kin.tool_yaw(X[3])],
+        PLACE,
+        MoveOptions(law=Law.TIME_OPTIMAL),
+        dynamics=dyn,
+    )
+    res = client.result(client.send(trajectory_msg(back.samples)))
+    assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+
+
+def test_gripper_outputs_fire_within_one_period(driver, dyn) -> None:
+    client = driver(hardware={"fidelity": "ideal"})
+    a, _ = adept_from_home(dyn)
+    outs = [output(0.02, "vacuum", True), output(0.0555, "vacuum", False)]
+    res = client.result(client.send(trajectory_msg(a.samples), outs))
+    assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    wait_until(lambda: len(client.outputs) >= 2, 5, "digital_outputs")
+    fired = [
+        (o.time_from_start.sec + o.time_from_start.nanosec * 1e-9, o.value) for o in client.outputs
+    ]
+    assert [v for _, v in fired] == [True, False]
+    for (t, _), want in zip(fired, (0.02, 0.0555), strict=True):
+        assert want <= t <= want + 1e-3 + 2e-4  # within one control period (plus stamping)
+
+
+def test_state_node_rejects_nan_and_publishes_dgm(ros_process, ros_node, tmp_path, dyn) -> None:
+    from geometry_msgs.msg import PoseStamped
+
+    pf = params_file(tmp_path)
+    proc = ros_process("state", params_file=pf, ready="state node ready")
+    node = ros_node("state_test")
+    pub = node.create_publisher(JointState, "joint_states", 10)
+    poses: list[PoseStamped] = []
+    node.create_subscription(PoseStamped, "tcp_pose", poses.append, 10)
+    X = np.array([0.1, -0.05, -0.65, 0.2])
+    q = dyn.kin.joints_from_pose(X)
+    with spinning(node):
+        wait_until(lambda: pub.get_subscription_count() > 0, 10, "state node subscription")
+        bad = JointState(name=JOINTS, position=[float(q[0]), math.nan, float(q[2]), float(q[3])])
+        for _ in range(5):
+            pub.publish(bad)
+        pub.publish(JointState(name=JOINTS[:3], position=[0.1, 0.1, 0.1]))
+        wait_until(lambda: "rejected" in proc.output, 5, "a rejection warning")
+        assert poses == []
+        msg = JointState(name=JOINTS[::-1], position=[float(v) for v in q[::-1]])
+        wait_until(lambda: (pub.publish(msg), len(poses) > 0)[1], 10, "tcp_pose")
+    p = poses[-1].pose
+    np.testing.assert_allclose([p.position.x, p.position.y, p.position.z], X[:3], atol=1e-9)
+    yaw = 2 * math.atan2(p.orientation.z, p.orientation.w)
+    assert yaw == pytest.approx(float(dyn.kin.tool_yaw(X[3])))
+    assert poses[-1].header.frame_id == "par4_base"
+    assert "non-finite position" in proc.output
