@@ -14,8 +14,10 @@ The node only translates; the loop logic lives in ``par4_driver.control.Controll
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
+import queue
 import sys
 import threading
 import time
@@ -207,8 +209,13 @@ class DriverNode(LifecycleNode):
             self.get_logger().error(f"activate failed: hardware: {err}")
             return TransitionCallbackReturn.FAILURE
         self._running.set()
+        self._outbox: queue.Queue = queue.Queue(maxsize=1000)
         self._loop = threading.Thread(target=self._run_loop, name="par4_control", daemon=True)
+        self._pub_thread = threading.Thread(
+            target=self._run_publisher, name="par4_publish", daemon=True
+        )
         self._loop.start()
+        self._pub_thread.start()
         deadline = time.monotonic() + 2.0
         while self.controller.measured is None and time.monotonic() < deadline:
             time.sleep(0.002)
@@ -247,6 +254,7 @@ class DriverNode(LifecycleNode):
         self._running.clear()
         if self._loop is not None:
             self._loop.join(2.0)
+            self._pub_thread.join(2.0)
             self._loop = None
 
     # ---- control loop thread -----------------------------------------------------------------
@@ -297,22 +305,41 @@ class DriverNode(LifecycleNode):
                     )
             ctl.step(now)
             k += 1
-            if k % js_every == 0:
-                self._publish_joint_states(now)
+            if k % js_every == 0 and ctl.measured is not None:
+                # hand over, never publish here: a DDS write can block (reliable QoS with a
+                # slow subscriber) and the loop must not wait for anybody
+                ros_ns = self.get_clock().now().nanoseconds - round((time.monotonic() - now) * 1e9)
+                self._handover(("js", ros_ns, tuple(a.copy() for a in ctl.measured)))
             if len(ctl.output_events) > n_events:
-                self._publish_outputs(ctl.output_events[n_events:])
+                self._handover(("out", ctl.output_events[n_events:]))
                 n_events = len(ctl.output_events)
 
-    def _publish_joint_states(self, t_read: float) -> None:
-        meas = self.controller.measured
-        if meas is None:
-            return
+    def _handover(self, item: tuple) -> None:
+        # the publisher is stuck: losing a sample beats blocking the loop
+        with contextlib.suppress(queue.Full):
+            self._outbox.put_nowait(item)
+
+    def _run_publisher(self) -> None:
+        """Publish what the loop handed over; drops stale joint states when behind."""
+        while self._running.is_set() or not self._outbox.empty():
+            try:
+                item = self._outbox.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if item[0] == "js":
+                while not self._outbox.empty():  # keep only the newest joint state
+                    nxt = self._outbox.get_nowait()
+                    if nxt[0] != "js":
+                        self._publish_outputs(nxt[1])
+                        continue
+                    item = nxt
+                self._publish_joint_states(item[1], item[2])
+            else:
+                self._publish_outputs(item[1])
+
+    def _publish_joint_states(self, ros_ns: int, meas) -> None:
         msg = JointState()
-        # stamp = the ROS time at which the hardware was read (not when this message is built)
-        ros_now = self.get_clock().now().nanoseconds
-        msg.header.stamp = Time(
-            nanoseconds=ros_now - round((time.monotonic() - t_read) * 1e9)
-        ).to_msg()
+        msg.header.stamp = Time(nanoseconds=ros_ns).to_msg()  # when the hardware was read
         msg.name = self.joint_names
         msg.position, msg.velocity, msg.effort = ([float(v) for v in a] for a in meas)
         self.pub_js.publish(msg)
@@ -404,7 +431,7 @@ class DriverNode(LifecycleNode):
         else:
             handle.abort()
 
-    def _on_set_parameters(self, params):  # noqa: ANN001, ANN202 - rclpy callback
+    def _on_set_parameters(self, params):
         """Forward run-time changes of ``hardware.*`` to plugins that support ``inject``."""
         from rcl_interfaces.msg import SetParametersResult
 
@@ -422,7 +449,7 @@ class DriverNode(LifecycleNode):
             try:
                 with self.controller.lock:
                     inject(**changes)
-            except Exception as err:  # noqa: BLE001 - reported to the caller
+            except Exception as err:
                 return SetParametersResult(successful=False, reason=str(err))
             self.get_logger().warning(f"hardware parameters changed at run time: {changes}")
         return SetParametersResult(successful=True)

@@ -86,7 +86,7 @@ def adept_from_home(dyn: Dynamics, law: Law = Law.TIME_OPTIMAL):
 class DriverClient:
     """Action client, services and topic subscriptions of a running driver, for tests."""
 
-    def __init__(self, node) -> None:  # noqa: ANN001
+    def __init__(self, node) -> None:
         from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import JointState
 
@@ -98,6 +98,7 @@ class DriverClient:
         self.joint_states: list = []
         self.poses: list = []
         self.outputs: list[TimedOutput] = []
+        self.feedback: list = []
         node.create_subscription(JointState, "joint_states", self.joint_states.append, 100)
         node.create_subscription(PoseStamped, "tcp_pose", self.poses.append, 100)
         node.create_subscription(TimedOutput, "digital_outputs", self.outputs.append, 10)
@@ -106,11 +107,11 @@ class DriverClient:
         assert self.action.wait_for_server(timeout_sec=timeout), "execute_trajectory not found"
         wait_until(lambda: len(self.joint_states) > 5, timeout, "joint_states from the driver")
 
-    def call(self, client, timeout: float = 10.0) -> Trigger.Response:  # noqa: ANN001
+    def call(self, client, timeout: float = 10.0) -> Trigger.Response:
         assert client.wait_for_service(timeout_sec=timeout)
         return client.call(Trigger.Request(), timeout_sec=timeout)
 
-    def send(self, traj: JointTrajectory, outputs=(), **goal_fields):  # noqa: ANN001, ANN201
+    def send(self, traj: JointTrajectory, outputs=(), **goal_fields):
         goal = ExecuteTrajectory.Goal()
         goal.trajectory = traj
         goal.outputs = list(outputs)
@@ -123,13 +124,11 @@ class DriverClient:
         assert handle.accepted
         return handle
 
-    feedback: list = []
-
-    def _fb(self, msg) -> None:  # noqa: ANN001
+    def _fb(self, msg) -> None:
         self.feedback.append(msg.feedback)
 
     @staticmethod
-    def result(handle, timeout: float = 15.0):  # noqa: ANN001, ANN205
+    def result(handle, timeout: float = 15.0):
         fut = handle.get_result_async()
         wait_until(fut.done, timeout, "action result")
         return fut.result().result
@@ -144,7 +143,7 @@ def output(t: float, name: str, value: bool) -> TimedOutput:
 
 
 @pytest.fixture
-def driver(ros_process, ros_node, tmp_path):  # noqa: ANN201
+def driver(ros_process, ros_node, tmp_path):
     """Start driver + state processes and a spinning client node; yields a factory."""
     made = []
 
@@ -157,7 +156,6 @@ def driver(ros_process, ros_node, tmp_path):  # noqa: ANN201
             ros_process("state", params_file=pf, ready=r"state node ready")
         node = ros_node("driver_test")
         client = DriverClient(node)
-        client.feedback = []
         ctx = spinning(node)
         ctx.__enter__()
         made.append(ctx)

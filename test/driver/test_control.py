@@ -14,7 +14,7 @@ from par4_planner.cycle import Law, MoveOptions, plan_move
 DT = 1e-3
 
 
-def make(dyn, fidelity: str = "ideal"):  # noqa: ANN201
+def make(dyn, fidelity: str = "ideal"):
     hw = MockHardware()
     hw.configure(dyn.config, {"fidelity": fidelity})
     hw.activate()
@@ -24,7 +24,7 @@ def make(dyn, fidelity: str = "ideal"):  # noqa: ANN201
     return ctl, hw
 
 
-def plan_of(ctl, samples, start: float, outputs=()):  # noqa: ANN001, ANN201
+def plan_of(ctl, samples, start: float, outputs=()):
     plan = plan_from_points(
         ["joint_1", "joint_2", "joint_3", "joint_4"],
         samples.t.tolist(),
@@ -40,7 +40,7 @@ def plan_of(ctl, samples, start: float, outputs=()):  # noqa: ANN001, ANN201
     return plan
 
 
-def run(ctl, t0: float, t1: float, log: list) -> float:  # noqa: ANN001
+def run(ctl, t0: float, t1: float, log: list) -> float:
     t = t0
     while t < t1:
         t += DT

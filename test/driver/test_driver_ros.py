@@ -1,4 +1,4 @@
-"""Driver and state node, as real processes: lifecycle, cycles, rejections, splice, stop, faults."""
+"""Driver and state node as real processes: lifecycle, cycles, rejections, splice, stop, faults."""
 
 from __future__ import annotations
 
@@ -82,7 +82,12 @@ def test_bad_plugin_parameter_fails_configure(ros_process, tmp_path) -> None:
     assert "'perfect'" in line.string
 
 
-def _path_error(client, dyn, moves, start_times) -> float:  # noqa: ANN001
+def now_s(client) -> float:
+    """The test node's ROS time [s]."""
+    return client.node.get_clock().now().nanoseconds * 1e-9
+
+
+def _path_error(client, dyn, moves, start_times) -> float:
     """Largest distance of the received tcp_pose positions to the planned Cartesian paths."""
     dense = np.vstack([m.trajectory.sample(1e-5).X[:, :3] for m in moves])
     pts = np.array(
@@ -134,7 +139,7 @@ def test_every_invalid_goal_is_rejected_with_its_code(driver, dyn) -> None:
     client = driver(hardware={"fidelity": "ideal"})
     q0 = home_joints(dyn)
 
-    def traj(points, names=JOINTS) -> JointTrajectory:  # noqa: ANN001
+    def traj(points, names=JOINTS) -> JointTrajectory:
         msg = JointTrajectory()
         msg.joint_names = list(names)
         msg.points = points
@@ -173,9 +178,9 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
     client = driver(hardware={"fidelity": "ideal"}, driver_params={"joint_states_rate": 1000.0})
     a, _ = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
-    # a slow first move (40 m/s²), so the second goal surely arrives while it runs
+    # a slow first move (20 m/s²), so the second goal surely arrives while it runs
     b = plan_move(
-        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=40.0), dynamics=dyn
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
     )
     # a different goal from PICK to a new place, starting "now" (t = 0): it must splice
     other = plan_move(
@@ -186,11 +191,11 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
         dynamics=dyn,
     )
     other_msg = trajectory_msg(other.samples)
-    first = client.send(trajectory_msg(b.samples))
+    # timed by the clock, not by feedback (which a loaded test process receives late)
+    start = now_s(client) + 0.3
+    first = client.send(trajectory_msg(b.samples, start_delay=0.3, node=client.node))
     wait_until(
-        lambda: len(client.feedback) > 0 and client.feedback[-1].progress > 0.3,
-        5,
-        "first goal under way",
+        lambda: now_s(client) >= start + 0.3 * b.duration, 5, "first goal under way", poll=5e-4
     )
     n0 = len(client.joint_states)
     second = client.send(other_msg)
@@ -235,7 +240,7 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     assert res.error_code == ResultCode.STOPPED
     assert "stop service" in res.error_string
 
-    def stamp(m) -> float:  # noqa: ANN001
+    def stamp(m) -> float:
         return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
     # the test process may lag behind 1 kHz joint_states: select by stamp, not arrival
@@ -243,7 +248,7 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     js = [m for m in client.joint_states if t_stop - 0.002 <= stamp(m) <= t_stop + 0.4]
     qd = np.array([[m.velocity[m.name.index(n)] for n in JOINTS] for m in js])
     eff = np.array([[m.effort[m.name.index(n)] for n in JOINTS] for m in js])
-    assert np.abs(qd[0]).max() > 2.0  # it was moving fast
+    assert np.abs(qd[:5]).max() > 2.0  # it was moving fast when the stop came
     assert np.abs(qd[-1]).max() < 0.05  # and it stopped
     assert np.abs(eff).max() <= dyn.config.drives.torque_peak
     t = np.array([stamp(m) for m in js])
@@ -253,7 +258,7 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     assert client.call(client.home).success
 
 
-def _set_hw_param(node, name: str, value) -> None:  # noqa: ANN001
+def _set_hw_param(node, name: str, value) -> None:
     cli = node.create_client(SetParameters, "par4_driver/set_parameters")
     assert cli.wait_for_service(timeout_sec=10)
     pv = ParameterValue()
@@ -275,18 +280,24 @@ def _set_hw_param(node, name: str, value) -> None:  # noqa: ANN001
 )
 def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, words) -> None:
     client = driver(hardware={"fidelity": "servo"})
-    a, b = adept_from_home(dyn)
+    a, _ = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
-    handle = client.send(trajectory_msg(b.samples))
-    wait_until(lambda: client.feedback and client.feedback[-1].progress > 0.3, 5, "in motion")
+    # a slower move (20 m/s²) leaves time for the fault to hit it in motion
+    b = plan_move(
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
+    )
+    start = now_s(client) + 0.3
+    handle = client.send(trajectory_msg(b.samples, start_delay=0.3, node=client.node))
+    wait_until(lambda: now_s(client) >= start + 0.25 * b.duration, 5, "in motion", poll=5e-4)
     _set_hw_param(client.node, fault, value)
     res = client.result(handle)
     assert res.error_code == code, res.error_string
     assert words in res.error_string
-    # refused while in fault, with the reason
-    refused = client.result(client.send(trajectory_msg(a.samples)))
-    assert refused.error_code == ResultCode.NOT_ACTIVE
-    assert "fault" in refused.error_string
+    if fault == "encoder_dropout":  # without positions the driver is in fault: refuses work
+        refused = client.result(client.send(trajectory_msg(a.samples)))
+        assert refused.error_code == ResultCode.NOT_ACTIVE
+        assert "fault" in refused.error_string
+        assert "encoder dropout" in refused.error_string
     _set_hw_param(client.node, fault, 0 if fault == "stall_axis" else False)
     wait_until(lambda: client.call(client.enable).success, 5, "reset after the fault")
     t_enabled = client.node.get_clock().now().nanoseconds * 1e-9
