@@ -297,12 +297,12 @@ class DriverNode(LifecycleNode):
             if dt > 1.5 * period:
                 recent.append(now)
                 recent = [t for t in recent if now - t < 1.0]
-                if dt > max_period or len(recent) > max_overruns:
-                    ctl.stop(
-                        now,
-                        f"watchdog: control loop missed its deadline (period "
-                        f"{dt * 1e3:.1f} ms, {len(recent)} overruns in 1 s)",
-                    )
+            if dt > max_period or (dt > 1.5 * period and len(recent) > max_overruns):
+                ctl.stop(
+                    now,
+                    f"watchdog: control loop missed its deadline (period "
+                    f"{dt * 1e3:.1f} ms, {len(recent)} overruns in 1 s)",
+                )
             ctl.step(now)
             k += 1
             if k % js_every == 0 and ctl.measured is not None:

@@ -32,6 +32,10 @@ def params_file(tmp_path: Path, driver: dict | None = None, hardware: dict | Non
     data = yaml.safe_load(NODES_YAML.read_text())
     p = data["par4_driver"]["ros__parameters"]
     p["auto_start"] = True
+    # CI runs the whole suite, three Python processes and DDS on 2 shared cores: the loop
+    # watchdog is tested on its own (test_missed_deadlines_stop_the_robot), not here.
+    p["max_period"] = 0.2
+    p["max_overruns_per_s"] = 1000
     p.update(driver or {})
     p["hardware"].update(hardware or {})
     out = tmp_path / "nodes.yaml"
