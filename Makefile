@@ -22,7 +22,7 @@ bench: setup
 	@set -e; for b in bench/bench_*.py; do echo "== $$b"; $(RUN) python $$b; done
 
 demo: setup
-	@$(RUN) python -m par4_planner.demo
+	@$(RUN) python -m par4_planner.tools.demo
 
 clean:
 	rm -rf build install log bench/results

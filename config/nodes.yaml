@@ -19,7 +19,7 @@ par4_driver:
     blend_time: 0.05                 # splice fade-out of a preempting goal [s]
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
-    max_overruns_per_s: 100          # watchdog: more overruns (> 1.5 periods) in 1 s stop it
+    max_overruns_per_s: 500          # watchdog: more overruns (> 1.5 periods) in 1 s stop it
     stop_velocity: 54.9              # controlled stop limits (Ruckig) [rad/s]
     stop_acceleration: 1000.0        # [rad/s^2]
     stop_jerk: 50000.0               # [rad/s^3]

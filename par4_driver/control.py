@@ -132,6 +132,7 @@ class Controller:
         self.mode = Mode.DISABLED
         self.reason = ""
         self.goal: Goal | None = None
+        self.pending: Goal | None = None  # a queued goal that starts at its header.stamp
         self.motion: SplicedTrajectory | _TimedMove | None = None
         self.measured: tuple[F64, F64, F64] | None = None  # q, q̇, effort
         self.desired = (np.zeros(4), np.zeros(4), np.zeros(4))
@@ -180,7 +181,10 @@ class Controller:
             return ""
 
     def submit(self, plan: JointTrajectoryPlan, now: float) -> Goal:
-        """Start a goal now (or splice it into the motion in progress).
+        """Start a goal now, splice it into the motion in progress, or queue it.
+
+        A goal whose header.stamp lies in the future while another one executes takes over at
+        its start time (the current goal runs until then): back-to-back cycles without gaps.
 
         Raises:
             GoalRejected: NOT_ACTIVE, OLD_HEADER_TIMESTAMP, DISCONTINUOUS_START, LIMIT_VIOLATED.
@@ -200,41 +204,73 @@ class Controller:
             now = max(now, self.t_step)
             if plan.start_now:
                 plan.start = now
-            q, qd, qdd = self.desired
-            moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
-            splice = None
-            if plan.t[0] > 0 and plan.start >= now - 1e-9:
-                plan.prepend_state(q, qd, qdd)  # interpolate from where the robot is
-            elif moving:
-                splice = (q.copy(), qd.copy(), qdd.copy())
-            else:
-                q0 = plan.sample(max(now - plan.start, 0.0))[0]
-                jump = np.abs(q0 - q)
-                if jump.max() > self.params.start_tolerance:
-                    j = int(np.argmax(jump))
-                    raise GoalRejected(
-                        ResultCode.DISCONTINUOUS_START,
-                        f"first point is {jump[j]:.4f} rad from joint_{j + 1}'s current position "
-                        f"(start tolerance {self.params.start_tolerance} rad); start the "
-                        "trajectory at the current state or after t = 0",
+            goal = Goal(plan)
+            if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
+                if self.pending is not None:
+                    self.pending.finish(
+                        GoalStatus.PREEMPTED,
+                        ResultCode.PREEMPTED,
+                        "replaced by a newer queued goal",
                     )
-            motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
-            peak = motion.peak_correction_acceleration()
-            if peak > self.limits.acceleration:
+                self.pending = goal
+                return goal
+            self._activate(goal, now)
+            return goal
+
+    def _activate(self, goal: Goal, now: float) -> None:
+        """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``)."""
+        plan = goal.plan
+        q, qd, qdd = self.desired
+        moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
+        splice = None
+        if plan.t[0] > 0 and plan.start >= now - 1e-9:
+            plan.prepend_state(q, qd, qdd)  # interpolate from where the robot is
+        elif moving:
+            splice = (q.copy(), qd.copy(), qdd.copy())
+        else:
+            q0 = plan.sample(max(now - plan.start, 0.0))[0]
+            jump = np.abs(q0 - q)
+            if jump.max() > self.params.start_tolerance:
+                j = int(np.argmax(jump))
                 raise GoalRejected(
                     ResultCode.DISCONTINUOUS_START,
-                    f"splicing needs {peak:.0f} rad/s^2 to join the motion in progress (limit "
-                    f"{self.limits.acceleration:.0f}): the new trajectory starts too far away",
+                    f"first point is {jump[j]:.4f} rad from joint_{j + 1}'s current position "
+                    f"(start tolerance {self.params.start_tolerance} rad); start the "
+                    "trajectory at the current state or after t = 0",
                 )
-            self._abort_goal(
-                ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED
+            # within tolerance (or started a little late): still blend, never step the set-point
+            splice = (q.copy(), qd.copy(), qdd.copy())
+        motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
+        peak = motion.peak_correction_acceleration()
+        if peak > self.limits.acceleration:
+            raise GoalRejected(
+                ResultCode.DISCONTINUOUS_START,
+                f"splicing needs {peak:.0f} rad/s^2 to join the motion in progress (limit "
+                f"{self.limits.acceleration:.0f}): the new trajectory starts too far away",
             )
-            goal = Goal(plan)
-            self.goal, self.motion = goal, motion
-            self.mode = Mode.EXECUTING
-            self._next_output = 0
-            self._goal_end_wait = None
-            return goal
+        m = self.motion
+        prev = self.goal
+        ended = m is None or (
+            isinstance(m, SplicedTrajectory)
+            and now >= m.plan.start + m.plan.duration - 2 * self.params.period
+        )
+        if prev is not None and not prev.done.is_set() and ended:
+            # The previous trajectory ran to its end (it may be waiting for its goal tolerance):
+            # a goal taking over there is a hand-over, not a preemption. Back-to-back motion
+            # never settles, so the error at the hand-over is reported instead.
+            err = self.desired[0] - self.measured[0]
+            prev.final_error = err
+            prev.finish(
+                GoalStatus.SUCCEEDED,
+                ResultCode.SUCCESSFUL,
+                f"completed; the next goal took over at its end (error "
+                f"{np.abs(err).max():.5f} rad)",
+            )
+        self._abort_goal(ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED)
+        self.goal, self.motion = goal, motion
+        self.mode = Mode.EXECUTING
+        self._next_output = 0
+        self._goal_end_wait = None
 
     def cancel(self, goal: Goal, now: float) -> None:
         """Cancel a goal: controlled stop, then the goal ends CANCELED."""
@@ -295,6 +331,20 @@ class Controller:
             return wrc if rc is ReturnType.OK else rc
 
     def _advance(self, now: float) -> None:
+        pending = self.pending
+        if pending is not None and now >= pending.plan.start - 1e-9:
+            self.pending = None
+            if self.mode in (Mode.EXECUTING, Mode.IDLE):
+                try:
+                    self._activate(pending, now)
+                except GoalRejected as err:
+                    pending.finish(GoalStatus.ABORTED, err.code, str(err))
+            else:
+                pending.finish(
+                    GoalStatus.ABORTED,
+                    ResultCode.NOT_ACTIVE,
+                    f"driver {self.mode.value} when the goal was due ({self.reason})",
+                )
         m = self.motion
         if m is None:
             return
@@ -395,6 +445,9 @@ class Controller:
             self.effort_ff = np.zeros(4)
 
     def _start_stop(self, now: float, reason: str) -> None:
+        if self.pending is not None:
+            self.pending.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
+            self.pending = None
         q, qd, qdd = self.desired
         p = self.params
         if np.abs(qd).max() < 1e-9 and np.abs(qdd).max() < 1e-9:
@@ -427,6 +480,7 @@ class Controller:
     def _abort_goal(
         self, code: ResultCode, msg: str, status: GoalStatus = GoalStatus.ABORTED
     ) -> None:
+        """Finish the active goal (not a queued one) with ``code``."""
         if self.goal is not None and not self.goal.done.is_set():
             self.goal.finish(status, code, msg)
 

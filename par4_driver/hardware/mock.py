@@ -82,6 +82,21 @@ class MockParams:
             raise HardwareError("mock.latency_cycles must be >= 0 and torque_scale in (0, 1]")
 
 
+#: how long a drive extrapolates a set-point with its acceleration, then its velocity [s]; a
+#: master that stays silent longer gets a set-point that stops moving (drive hold behaviour)
+HOLD_ACCELERATION = 1e-3
+HOLD_VELOCITY = 3e-3
+
+
+def _hold(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Set-point (position, velocity) ``t`` seconds after a command (q, v, a)."""
+    ta = min(t, HOLD_ACCELERATION)
+    tv = min(t, HOLD_VELOCITY)
+    q_ref = q + v * tv + a * ta * (tv - 0.5 * ta)
+    v_ref = v + a * ta if t <= HOLD_VELOCITY else np.zeros_like(v)
+    return q_ref, v_ref
+
+
 class MockHardware(HardwareInterface):
     """A physically honest stand-in for the drives and the robot (see module docstring)."""
 
@@ -121,6 +136,7 @@ class MockHardware(HardwareInterface):
         self._b_nf = np.zeros(4)
         self._Minv = np.eye(4)
         self._Minv_key: tuple[int, float] | None = None
+        self._model_version = 0  # bumped at each refresh of A (keys the cached inverse)
         q0 = self.params.initial_position
         if q0 is None:
             q0 = tuple(self.kin.joints_from_pose(self.kin.home_pose))
@@ -201,6 +217,7 @@ class MockHardware(HardwareInterface):
             # velocity and acceleration (second-order hold) until the next command
             tc = now - self.t_cmd if self.t_cmd is not None else dt
             qdd = np.asarray(self.cmd.acceleration, dtype=float)
+            # (uncapped: the ideal robot is wherever the last command says it is by now)
             qd = np.asarray(self.cmd.velocity, dtype=float)
             self.q = np.asarray(self.cmd.position, dtype=float) + qd * tc + 0.5 * qdd * tc * tc
             self.qd = qd + qdd * tc
@@ -224,6 +241,7 @@ class MockHardware(HardwareInterface):
                 return False
             self._b_nf = b - self._friction(self.qd)
             self._model_age = 0
+            self._model_version += 1
         self._model_age += 1
         return True
 
@@ -249,9 +267,7 @@ class MockHardware(HardwareInterface):
         t0 = (now - dt) - (self.t_cmd if self.t_cmd is not None else now - dt)
         for k in range(n):
             # the drive interpolates the set-point after its time (second-order hold)
-            tk = t0 + (k + 1) * h
-            q_ref = q_cmd0 + v_cmd * tk + 0.5 * a_cmd * tk * tk
-            v_ref = v_cmd + a_cmd * tk
+            q_ref, v_ref = _hold(q_cmd0, v_cmd, a_cmd, t0 + (k + 1) * h)
             e = q_ref - self.q
             self.integral = np.clip(
                 self.integral + p.ki * e * h, -p.integral_limit, p.integral_limit
@@ -259,9 +275,9 @@ class MockHardware(HardwareInterface):
             rest = self.integral + ff - self._b_nf - self._friction(self.qd)
             # Implicit in the PD terms (the drive's stiff loop would make explicit Euler ring):
             # (A + h Kd + h² Kp) q̇⁺ = A q̇ + h (Kp e + Kd v_ref + rest)
-            if self._Minv_key != (id(A), h):
+            if self._Minv_key != (self._model_version, h):
                 self._Minv = np.linalg.inv(A + (h * p.kd + h * h * p.kp) * np.eye(4))
-                self._Minv_key = (id(A), h)
+                self._Minv_key = (self._model_version, h)
             qd_new = self._Minv @ (A @ self.qd + h * (p.kp * e + p.kd * v_ref + rest))
             tau = p.kp * (e - h * qd_new) + p.kd * (v_ref - qd_new) + self.integral + ff
             if np.any(np.abs(tau) > limit):  # saturated drive: the torque is what it is

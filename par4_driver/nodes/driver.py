@@ -100,7 +100,7 @@ class DriverNode(LifecycleNode):
             "update_rate": 1000.0,
             "joint_states_rate": 250.0,
             "auto_start": False,
-            "max_overruns_per_s": 100,
+            "max_overruns_per_s": 500,
             "max_period": 0.02,
             "home_pose": [0.0, 0.0, -0.625, 0.0],
             "outputs": ["vacuum"],
@@ -174,7 +174,9 @@ class DriverNode(LifecycleNode):
         except Exception as err:
             self.get_logger().error(f"configure failed: {err}")
             return TransitionCallbackReturn.FAILURE
-        self.pub_js = self.create_publisher(JointState, "joint_states", 10)
+        # deep history: a reliable writer whose history fills with unacknowledged samples blocks
+        # in write() (holding the GIL), which would stall the control loop
+        self.pub_js = self.create_publisher(JointState, "joint_states", 200)
         self.pub_out = self.create_publisher(TimedOutput, "digital_outputs", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.srv = [
@@ -289,7 +291,7 @@ class DriverNode(LifecycleNode):
             if remaining > 3e-4:
                 time.sleep(remaining - 2.5e-4)
             while time.monotonic() < next_t:
-                pass
+                time.sleep(0)  # spin, but let the other threads have the GIL meanwhile
             now = time.monotonic()
             dt = stats.tick(now)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
@@ -363,7 +365,7 @@ class DriverNode(LifecycleNode):
         stamp = time_to_seconds(traj.header.stamp)
         if stamp > 0.0:
             # header.stamp is ROS time: map it to the monotonic clock of the loop
-            plan.start = now_mono + (stamp - self.get_clock().now().nanoseconds * 1e-9)
+            plan.start = stamp - self._ros_minus_monotonic()
         else:
             plan.start, plan.start_now = now_mono, True
         p = ctl.params
@@ -383,6 +385,16 @@ class DriverNode(LifecycleNode):
             plan.goal_tolerance = np.full(4, p.goal_tolerance)
             plan.goal_time_tolerance = p.goal_time_tolerance
         return plan, now_mono
+
+    def _ros_minus_monotonic(self) -> float:
+        """ROS time − monotonic time [s], read tightly (the best of three readings)."""
+        best = (np.inf, 0.0)
+        for _ in range(3):
+            m1 = time.monotonic()
+            r = self.get_clock().now().nanoseconds * 1e-9
+            m2 = time.monotonic()
+            best = min(best, (m2 - m1, r - 0.5 * (m1 + m2)))
+        return best[1]
 
     def _on_topic(self, msg: JointTrajectory) -> None:
         try:

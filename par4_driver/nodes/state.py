@@ -58,10 +58,11 @@ class StateNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "tcp_pose", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "robot_markers", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joints, 10)
+        # best effort: matches reliable and best-effort publishers, and never makes the driver
+        # wait for acknowledgements (the newest joint state is the one that matters)
         self.create_subscription(
-            JointState, "joint_states", lambda _m: None, qos_profile_sensor_data
-        )  # also match best-effort publishers
+            JointState, "joint_states", self._on_joints, qos_profile_sensor_data
+        )
         self.create_timer(1.0 / self.get_parameter("marker_rate").value, self._publish_markers)
         self.create_timer(1.0 / self.get_parameter("diagnostics_rate").value, self._publish_diag)
         self.get_logger().info(f"state node ready: robot '{self.config.name}', frame {self.frame}")

@@ -168,3 +168,26 @@ def test_stalled_axis_trips_the_watchdog_and_reset_recovers(dyn) -> None:
     g = ctl.submit(plan_of(ctl, back.samples, t), t)
     run(ctl, t, t + back.duration + 0.1, [])
     assert g.status is GoalStatus.SUCCEEDED, g.message
+
+
+def test_queued_goals_run_back_to_back(dyn) -> None:
+    """Goals stamped to start when the previous one ends: no gap, no preemption, no jump."""
+    ctl, _ = make(dyn, "ideal")
+    a, _ = adept_from_home(dyn)
+    go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+    back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+    log: list = []
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.02, log)
+    start = t + 0.01
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    assert ctl.goal is g1  # idle robot: g1 is active at once and holds until its start
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
+    assert ctl.pending is g2  # g2 waits for its start while g1 runs
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    qd = np.array([e[2] for e in log])
+    q = np.array([e[1] for e in log])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)

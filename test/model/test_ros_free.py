@@ -13,7 +13,7 @@ def test_model_and_motion_do_not_import_rclpy() -> None:
         "mods = ['par4_driver.config', 'par4_driver.kinematics', 'par4_driver.singularity',\n"
         "        'par4_driver.workspace', 'par4_driver.dynamics', 'par4_driver.identification']\n"
         "mods += [m.name for m in pkgutil.iter_modules(par4_planner.__path__, 'par4_planner.')\n"
-        "         if m.name.split('.')[-1] not in ('nodes', 'demo')]\n"
+        "         if m.name.split('.')[-1] not in ('nodes', 'tools')]\n"
         "for m in mods: importlib.import_module(m)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in\n"
         "             ('rclpy', 'rosidl_runtime_py', 'par4_msgs', 'std_msgs', 'sensor_msgs'))\n"

@@ -1,0 +1,1 @@
+"""Command-line tools that talk to the running stack (use rclpy): demo, client helpers."""

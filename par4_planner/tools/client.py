@@ -1,0 +1,183 @@
+"""A small rclpy client of the driver and state nodes (used by the demo and the benchmarks).
+
+Starts the installed executables as subprocesses (what ``ros2 run`` runs), waits until they are
+ready, sends planned trajectories through ``execute_trajectory`` and records what comes back.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from par4_driver.conversions import point_msg
+from par4_msgs.action import ExecuteTrajectory
+
+from ..trajectory import TrajectorySamples
+
+__all__ = ["StackClient", "installed_executable", "start_node"]
+
+JOINTS = ["joint_1", "joint_2", "joint_3", "joint_4"]
+
+
+def installed_executable(name: str) -> Path:
+    """``<prefix>/lib/par4_driver/<name>`` from AMENT_PREFIX_PATH (what ``ros2 run`` finds)."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        path = Path(prefix) / "lib" / "par4_driver" / name
+        if path.exists():
+            return path
+    raise FileNotFoundError(f"executable '{name}' not found under AMENT_PREFIX_PATH")
+
+
+def start_node(
+    name: str, params_file: Path, ready: str, timeout: float = 30.0, extra: list[str] = ()
+) -> subprocess.Popen:
+    """Start an installed executable with ``--ros-args --params-file``; wait for ``ready``."""
+    proc = subprocess.Popen(
+        [str(installed_executable(name)), "--ros-args", "--params-file", str(params_file), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    found = threading.Event()
+
+    def pump() -> None:
+        for line in proc.stdout:  # type: ignore[union-attr]
+            lines.append(line)
+            if ready in line:
+                found.set()
+
+    threading.Thread(target=pump, daemon=True).start()
+    if not found.wait(timeout):
+        stop_node(proc)
+        raise RuntimeError(f"{name} did not become ready:\n{''.join(lines[-30:])}")
+    proc.lines = lines  # type: ignore[attr-defined]
+    return proc
+
+
+def stop_node(proc: subprocess.Popen) -> None:
+    """SIGINT the process group, then SIGKILL if it lingers."""
+    for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGKILL, 2.0)):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+class StackClient:
+    """Action client + recorders of joint_states and tcp_pose, spun in a background thread."""
+
+    def __init__(self, name: str = "par4_client", *, poses: bool = True) -> None:
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node(name)
+        self.action = ActionClient(self.node, ExecuteTrajectory, "execute_trajectory")
+        self.joint_states: list[tuple[float, float, JointState]] = []  # (arrival, stamp, msg)
+        self.poses: list[tuple[float, float, PoseStamped]] = []
+        # best effort: a recorder must never make the driver wait for acknowledgements
+        self.node.create_subscription(
+            JointState, "joint_states", self._on_js, qos_profile_sensor_data
+        )
+        if poses:
+            self.node.create_subscription(PoseStamped, "tcp_pose", self._on_pose, 200)
+        self.executor = MultiThreadedExecutor(num_threads=2)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _stamp(msg) -> float:
+        return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def _on_js(self, msg: JointState) -> None:
+        self.joint_states.append((time.monotonic(), self._stamp(msg), msg))
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        self.poses.append((time.monotonic(), self._stamp(msg), msg))
+
+    def now(self) -> float:
+        """ROS time [s]."""
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def wait_ready(self, timeout: float = 30.0) -> None:
+        if not self.action.wait_for_server(timeout_sec=timeout):
+            raise RuntimeError("execute_trajectory action server not found")
+        t_end = time.monotonic() + timeout
+        while not self.joint_states and time.monotonic() < t_end:
+            time.sleep(0.01)
+
+    def trajectory(
+        self, samples: TrajectorySamples, start: float | None = None
+    ) -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.joint_names = JOINTS
+        msg.points = [
+            point_msg(samples.q[k], samples.qd[k], samples.qdd[k], samples.tau[k], samples.t[k])
+            for k in range(len(samples.t))
+        ]
+        if start is not None:
+            ns = round(start * 1e9)
+            msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        return msg
+
+    def send(self, traj: JointTrajectory, timeout: float = 10.0):
+        goal = ExecuteTrajectory.Goal()
+        goal.trajectory = traj
+        fut = self.action.send_goal_async(goal)
+        t_end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > t_end:
+                raise TimeoutError("goal not answered")
+            time.sleep(0.001)
+        handle = fut.result()
+        if not handle.accepted:
+            raise RuntimeError("goal not accepted")
+        return handle
+
+    @staticmethod
+    def result(handle, timeout: float = 30.0):
+        fut = handle.get_result_async()
+        t_end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > t_end:
+                raise TimeoutError("no result")
+            time.sleep(0.001)
+        return fut.result().result
+
+    def measured(
+        self, t0: float, t1: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stamps, q, q̇, effort of the joint states stamped in [t0, t1]."""
+        rows = [(s, m) for _, s, m in self.joint_states if t0 <= s <= t1]
+        t = np.array([s for s, _ in rows])
+        idx = [[m.name.index(n) for n in JOINTS] for _, m in rows]
+        q = np.array([[m.position[i] for i in ix] for (_, m), ix in zip(rows, idx, strict=True)])
+        qd = np.array([[m.velocity[i] for i in ix] for (_, m), ix in zip(rows, idx, strict=True)])
+        ef = np.array([[m.effort[i] for i in ix] for (_, m), ix in zip(rows, idx, strict=True)])
+        return t, q, qd, ef
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(2.0)
+        self.action.destroy()
+        self.node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,37 @@
+"""The README's main command works: the demo starts the stack, cycles, summarises, plots."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from rosutil import REPO
+
+
+def test_demo_runs_cycles_and_writes_summary_and_plot(tmp_path) -> None:
+    out = tmp_path / "demo.png"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "par4_planner.tools.demo",
+            "--duration",
+            "2",
+            "--fidelity",
+            "ideal",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=False,
+    )
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert "== summary" in text
+    assert "cycles/min" in text
+    assert "round trip        0.24" in text
+    assert "peak torque" in text
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
