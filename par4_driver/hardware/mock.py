@@ -84,8 +84,8 @@ class MockParams:
 
 #: how long a drive extrapolates a set-point with its acceleration, then its velocity [s]; a
 #: master that stays silent longer gets a set-point that stops moving (drive hold behaviour)
-HOLD_ACCELERATION = 1e-3
-HOLD_VELOCITY = 3e-3
+HOLD_ACCELERATION = 5e-3
+HOLD_VELOCITY = 10e-3
 
 
 def _hold(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

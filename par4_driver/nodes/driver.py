@@ -288,10 +288,10 @@ class DriverNode(LifecycleNode):
             next_t += period
             # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
             remaining = next_t - time.monotonic()
-            if remaining > 3e-4:
-                time.sleep(remaining - 2.5e-4)
-            while time.monotonic() < next_t:
-                time.sleep(0)  # spin, but let the other threads have the GIL meanwhile
+            if remaining > 2.5e-4:
+                time.sleep(remaining - 2e-4)
+            while time.monotonic() < next_t:  # spin the last 0.2 ms, keeping the GIL
+                pass
             now = time.monotonic()
             dt = stats.tick(now)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
