@@ -1,0 +1,182 @@
+"""Driver benchmark: control-loop timing, joint_states → tcp_pose latency, servo following error.
+
+Runs the installed ``driver`` (servo mock) and ``state`` executables as a user would and, in this
+process, a client that cycles the Adept cycle back to back (queued goals). Rows:
+- loop period p50/p99/max, period error p99 and overruns over the run (target: p99 error ≤ 0.3 ms,
+  no overrun in a 60 s run), from the driver's /diagnostics;
+- latency from a joint_states message to its tcp_pose, measured on arrival here (p50/p99,
+  target p99 ≤ 2 ms);
+- servo following error in motion and at the stop points (the ends of the moves, at pick and
+  place) on the Adept cycle at 150 m/s² (thesis prototype: 0.18 deg and 0.03 deg; target ≤ 0.2
+  and ≤ 0.03 deg).
+
+Usage: ``python bench/bench_driver.py [--seconds 60]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from benchlib import report
+from diagnostic_msgs.msg import DiagnosticArray
+
+from par4_driver.config import load_robot_config
+from par4_driver.dynamics import Dynamics
+from par4_planner.cycle import MoveOptions, plan_move
+from par4_planner.tools.client import StackClient, start_node, stop_node
+from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=60.0)
+    args = ap.parse_args()
+    config = load_robot_config()
+    dyn = Dynamics(config)
+    home = np.r_[dyn.kin.home_pose[:3], 0.0]
+    approach = plan_move(config, home, PICK, MoveOptions(), dynamics=dyn)
+    go = plan_move(config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+    back = plan_move(config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+    cycle = concatenate(go.samples, back.samples)
+    pf = params_file(Path(tempfile.mkdtemp(prefix="par4_bench_")), "servo")
+    procs = [
+        start_node("driver", pf, "active: control loop running"),
+        start_node("state", pf, "state node ready"),
+    ]
+    client = StackClient("par4_bench")
+    diags: list[DiagnosticArray] = []
+    client.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    try:
+        client.wait_ready()
+        client.result(client.send(client.trajectory(approach.samples)))
+        starts, results = [], []
+        start = client.now() + 0.3
+        t_end = time.monotonic() + args.seconds
+        handle = client.send(client.trajectory(cycle, start=start))
+        starts.append(start)
+        while True:
+            more = time.monotonic() < t_end
+            if more:
+                nxt_start = start + cycle.t[-1]
+                nxt = client.send(client.trajectory(cycle, start=nxt_start))
+            results.append(client.result(handle, timeout=60))
+            if not more:
+                break
+            handle, start = nxt, nxt_start
+            starts.append(start)
+        time.sleep(1.5)  # let the last diagnostics (1 Hz) and tcp_pose arrive
+    finally:
+        client.close()
+        for p in reversed(procs):
+            stop_node(p)
+
+    codes = [r.error_code for r in results]
+    in_motion = max(max(r.max_following_error) for r in results if r.max_following_error)
+    # stop points: |planned − measured| at each move's end, where the path stops (pick, place);
+    # back to back there is no dwell, so this is the error at the instant of zero speed
+    js_t = np.array([s for _, s, _ in client.joint_states])
+    js_q = np.array(
+        [
+            [m.position[m.name.index(n)] for n in ("joint_1", "joint_2", "joint_3", "joint_4")]
+            for _, _, m in client.joint_states
+        ]
+    )
+    stop_err = []
+    for s0 in starts:
+        for t_rel, q_goal in ((go.duration, go.samples.q[-1]), (cycle.t[-1], back.samples.q[-1])):
+            k = int(np.argmin(np.abs(js_t - (s0 + t_rel))))
+            if abs(js_t[k] - (s0 + t_rel)) <= 0.002:  # a joint state within 2 ms of the stop
+                stop_err.append(np.abs(js_q[k] - q_goal).max())
+    stop_err = np.array(stop_err)
+    # latency: arrival of tcp_pose minus arrival of the joint_states with the same stamp
+    js_arrival = {round(s, 9): a for a, s, _ in client.joint_states}
+    lat = np.array(
+        [a - js_arrival[round(s, 9)] for a, s, _ in client.poses if round(s, 9) in js_arrival]
+    )
+    loop = {}
+    for d in reversed(diags):
+        for st in d.status:
+            if st.name == "par4_driver: control loop" and st.values:
+                loop = {kv.key: float(kv.value) for kv in st.values}
+        if loop:
+            break
+    rows = [
+        [
+            "cycles (round trips) run",
+            len(results),
+            "",
+            "",
+            "",
+            "PASS" if all(c == 0 for c in codes) else f"FAIL {sorted(set(codes))}",
+        ],
+        ["loop period p50 ms", loop.get("period_p50_ms"), 1.0, "1 kHz", "", ""],
+        ["loop period p99 ms", loop.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
+        ["loop period max ms", loop.get("period_max_ms"), 1.0, "1 kHz", "", ""],
+        [
+            "loop period error p99 ms (last 2 s)",
+            loop.get("period_error_p99_ms"),
+            "",
+            "",
+            "<= 0.3",
+            "PASS" if loop.get("period_error_p99_ms", 9) <= 0.3 else "FAIL",
+        ],
+        [
+            "loop overruns (> 1.5 periods), whole run",
+            loop.get("overruns"),
+            0,
+            "",
+            "0",
+            "PASS" if loop.get("overruns", 1) == 0 else "FAIL",
+        ],
+        [
+            "joint_states -> tcp_pose latency p50 ms",
+            float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
+            "",
+            "",
+            "",
+            "",
+        ],
+        [
+            "joint_states -> tcp_pose latency p99 ms",
+            float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
+            "",
+            "",
+            "<= 2",
+            "PASS" if lat.size and np.percentile(lat, 99) <= 2e-3 else "FAIL",
+        ],
+        [
+            "servo following error in motion deg",
+            math.degrees(in_motion),
+            0.18,
+            "Par4 prototype",
+            "<= 0.2",
+            "PASS" if math.degrees(in_motion) <= 0.2 else "FAIL",
+        ],
+        [
+            "servo error at stop points (+8 ms) deg",
+            math.degrees(stop_err.max()) if stop_err.size else float("nan"),
+            0.03,
+            "Par4 prototype",
+            "<= 0.03",
+            "PASS" if stop_err.size and math.degrees(stop_err.max()) <= 0.03 else "FAIL",
+        ],
+    ]
+    report(
+        "driver",
+        ["quantity", "par4", "baseline", "baseline is", "target", "verdict"],
+        rows,
+        seconds=args.seconds,
+        loop=loop,
+        samples_latency=int(lat.size),
+        result_codes=codes,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
