@@ -32,6 +32,15 @@ from par4_planner.tools.client import StackClient, start_node, stop_node
 from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
 
 
+def latest_loop_stats(diags: list[DiagnosticArray]) -> dict[str, float]:
+    """The newest control-loop statistics the driver published on /diagnostics."""
+    for d in reversed(diags):
+        for st in d.status:
+            if st.name == "par4_driver: control loop" and st.values:
+                return {kv.key: float(kv.value) for kv in st.values}
+    return {}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -53,6 +62,9 @@ def main() -> int:
     client.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     try:
         client.wait_ready()
+        # phase 1: the robot holds (loop + state node only) for a third of the time
+        time.sleep(args.seconds / 3)
+        idle = latest_loop_stats(diags)
         client.result(client.send(client.trajectory(approach.samples)))
         starts, results = [], []
         start = client.now() + 0.3
@@ -87,7 +99,9 @@ def main() -> int:
         ]
     )
     stop_err = []
-    for s0 in starts:
+    for s0, r in zip(starts, results, strict=False):
+        if r.error_code != 0:
+            continue  # a rejected cycle did not move
         for t_rel, q_goal in ((go.duration, go.samples.q[-1]), (cycle.t[-1], back.samples.q[-1])):
             k = int(np.argmin(np.abs(js_t - (s0 + t_rel))))
             if abs(js_t[k] - (s0 + t_rel)) <= 0.002:  # a joint state within 2 ms of the stop
@@ -98,13 +112,26 @@ def main() -> int:
     lat = np.array(
         [a - js_arrival[round(s, 9)] for a, s, _ in client.poses if round(s, 9) in js_arrival]
     )
-    loop = {}
-    for d in reversed(diags):
-        for st in d.status:
-            if st.name == "par4_driver: control loop" and st.values:
-                loop = {kv.key: float(kv.value) for kv in st.values}
-        if loop:
-            break
+    loop = latest_loop_stats(diags)
+    idle_rows = [
+        ["holding: loop period p99 ms", idle.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
+        [
+            "holding: loop period error p99 ms",
+            idle.get("period_error_p99_ms"),
+            "",
+            "",
+            "<= 0.3",
+            "PASS" if idle.get("period_error_p99_ms", 9) <= 0.3 else "FAIL",
+        ],
+        [
+            "holding: loop overruns",
+            idle.get("overruns"),
+            0,
+            "",
+            "0",
+            "PASS" if idle.get("overruns", 1) == 0 else "FAIL",
+        ],
+    ]
     rows = [
         [
             "cycles (round trips) run",
@@ -126,7 +153,7 @@ def main() -> int:
             "PASS" if loop.get("period_error_p99_ms", 9) <= 0.3 else "FAIL",
         ],
         [
-            "loop overruns (> 1.5 periods), whole run",
+            "cycling: loop overruns (> 1.5 periods), whole run",
             loop.get("overruns"),
             0,
             "",
@@ -158,7 +185,7 @@ def main() -> int:
             "PASS" if math.degrees(in_motion) <= 0.2 else "FAIL",
         ],
         [
-            "servo error at stop points (+8 ms) deg",
+            "servo error at stop points deg",
             math.degrees(stop_err.max()) if stop_err.size else float("nan"),
             0.03,
             "Par4 prototype",
@@ -169,7 +196,7 @@ def main() -> int:
     report(
         "driver",
         ["quantity", "par4", "baseline", "baseline is", "target", "verdict"],
-        rows,
+        idle_rows + rows,
         seconds=args.seconds,
         loop=loop,
         samples_latency=int(lat.size),
