@@ -143,6 +143,7 @@ class Controller:
         self._next_output = 0
         self._goal_end_wait: float | None = None
         self.t_step = 0.0  # monotonic time of the latest step
+        self._stop_reason = ""  # why the current controlled stop was started
 
     # ---- commands (any thread) ---------------------------------------------------------------
 
@@ -469,7 +470,7 @@ class Controller:
         goal = self.goal
         if goal is None or goal.done.is_set():
             return
-        why = reason or getattr(self, "_stop_reason", "") or self.reason
+        why = reason or self._stop_reason or self.reason
         if goal.cancel_requested:
             goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, f"canceled: {why}")
         elif self.mode is Mode.FAULT or why.startswith("fault"):
