@@ -22,21 +22,7 @@ from scipy.optimize import root
 from par4_driver.config import load_robot_config
 from par4_driver.dynamics import Dynamics
 from par4_driver.kinematics import Kinematics
-
-
-def random_poses(config, n: int, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    ws = config.workspace
-    r = ws.diameter / 2 * np.sqrt(rng.uniform(0, 1, n))
-    phi = rng.uniform(0, 2 * np.pi, n)
-    return np.column_stack(
-        [
-            r * np.cos(phi),
-            r * np.sin(phi),
-            rng.uniform(ws.z_min, ws.z_max, n),
-            rng.uniform(ws.theta_min, ws.theta_max, n),
-        ]
-    )
+from par4_driver.workspace import random_workspace_poses
 
 
 def scipy_dgm(kin: Kinematics, q: np.ndarray, seed: np.ndarray) -> np.ndarray:
@@ -60,7 +46,7 @@ def main() -> int:
     rows = []
 
     # IGM
-    X = random_poses(config, 100_000)
+    X = random_workspace_poses(config, 100_000)
     t_vec = min(timeit(lambda: kin.joints_from_pose(X), repeat=5))
     Xs = X[:2000]
     t_loop = min(timeit(lambda: [kin.joints_from_pose(x) for x in Xs], repeat=3))
@@ -77,7 +63,7 @@ def main() -> int:
     )
 
     # DGM: tracking seed = the pose 1 ms earlier on a 5 m/s, 150 m/s² motion (~5 mm away).
-    Xq = random_poses(config, 400, seed=1)
+    Xq = random_workspace_poses(config, 400, seed=1)
     Q = kin.joints_from_pose(Xq)
     rng = np.random.default_rng(2)
     step = rng.normal(size=(400, 4))
@@ -134,7 +120,7 @@ def main() -> int:
             f"max {max(iters_cold)} it",
         ]
     )
-    Xb = random_poses(config, 20_000, seed=3)
+    Xb = random_workspace_poses(config, 20_000, seed=3)
     Qb = kin.joints_from_pose(Xb)
     t_batch = min(timeit(lambda: kin.pose_from_joints(Qb), repeat=3))
     rows.append(

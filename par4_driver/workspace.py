@@ -27,6 +27,7 @@ __all__ = [
     "check_workspace_reachable",
     "nominal_workspace_samples",
     "plot_workspace_map",
+    "random_workspace_poses",
     "workspace_map",
 ]
 
@@ -45,6 +46,22 @@ def nominal_workspace_samples(
     R, P, Z, T = np.meshgrid(r, phi, z, th, indexing="ij")
     X = np.stack([R * np.cos(P), R * np.sin(P), Z, T], axis=-1).reshape(-1, 4)
     return np.unique(np.round(X, 12), axis=0)
+
+
+def random_workspace_poses(config: RobotConfig, n: int, seed: int = 0) -> F64:
+    """n poses (n, 4) uniform in the nominal cylinder, θ uniform in its range (fixed seed)."""
+    rng = np.random.default_rng(seed)
+    ws = config.workspace
+    r = ws.diameter / 2 * np.sqrt(rng.uniform(0, 1, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack(
+        [
+            r * np.cos(phi),
+            r * np.sin(phi),
+            rng.uniform(ws.z_min, ws.z_max, n),
+            rng.uniform(ws.theta_min, ws.theta_max, n),
+        ]
+    )
 
 
 def check_workspace_reachable(config: RobotConfig) -> None:

@@ -27,7 +27,7 @@ passes are cheap enough to plan a full cycle in a few milliseconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -262,20 +262,12 @@ class PathConstraints:
         """The same constraints with every limit scaled by ``factor`` ≤ 1."""
         if factor >= 1.0:
             return self
-        out = PathConstraints(
-            self.s,
-            self.cart_alpha,
-            self.cart_beta,
-            self.cart_gamma,
-            self.rows_A,
-            self.rows_B,
-            self.rows_F,
-            self.rows_C,
-            self.rows_lim * factor,
-            self.v_cap * factor,
-            self.a_max * factor,
-            self.j_max * factor,
-            self.q_speed_per_v,
+        out = replace(
+            self,
+            rows_lim=self.rows_lim * factor,
+            v_cap=self.v_cap * factor,
+            a_max=self.a_max * factor,
+            j_max=self.j_max * factor,
         )
         return out.with_torque_cap()
 
@@ -339,22 +331,7 @@ class PathConstraints:
             feas = l <= h
             lo_v = np.where(feas, mid, lo_v)
             hi_v = np.where(feas, hi_v, mid)
-        cap = np.where(ok, self.v_cap, lo_v)
-        return PathConstraints(
-            self.s,
-            self.cart_alpha,
-            self.cart_beta,
-            self.cart_gamma,
-            self.rows_A,
-            self.rows_B,
-            self.rows_F,
-            self.rows_C,
-            self.rows_lim,
-            cap,
-            self.a_max,
-            self.j_max,
-            self.q_speed_per_v,
-        )
+        return replace(self, v_cap=np.where(ok, self.v_cap, lo_v))
 
 
 def _box_filtered(tk: F64, s: F64, v: F64, acc: F64, width: float) -> CubicLaw:

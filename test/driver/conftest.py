@@ -2,148 +2,17 @@
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
-
-import numpy as np
 import pytest
-import yaml
-from builtin_interfaces.msg import Time
-from rclpy.action import ActionClient
-from rosutil import REPO, spinning, wait_until
-from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory
+from driver_helpers import DriverClient, params_file
+from rosutil import spinning
 
 from par4_driver.config import load_robot_config
-from par4_driver.conversions import point_msg, seconds_to_duration
 from par4_driver.dynamics import Dynamics
-from par4_msgs.action import ExecuteTrajectory
-from par4_msgs.msg import TimedOutput
-from par4_planner.cycle import Law, MoveOptions, plan_move
-
-NODES_YAML = REPO / "config" / "nodes.yaml"
-JOINTS = ["joint_1", "joint_2", "joint_3", "joint_4"]
-PICK = np.array([-0.1525, 0.0, -0.625, 0.0])
-PLACE = np.array([0.1525, 0.0, -0.625, 0.0])
-
-
-def params_file(tmp_path: Path, driver: dict | None = None, hardware: dict | None = None) -> Path:
-    """nodes.yaml with overrides, written where the test can pass it with --params-file."""
-    data = yaml.safe_load(NODES_YAML.read_text())
-    p = data["par4_driver"]["ros__parameters"]
-    p["auto_start"] = True
-    # CI runs the whole suite, three Python processes and DDS on 2 shared cores: the loop
-    # watchdog is tested on its own (test_missed_deadlines_stop_the_robot), not here.
-    p["max_period"] = 0.2
-    p["max_overruns_per_s"] = 1000
-    p.update(driver or {})
-    p["hardware"].update(hardware or {})
-    out = tmp_path / "nodes.yaml"
-    out.write_text(yaml.safe_dump(data))
-    return out
 
 
 @pytest.fixture(scope="session")
 def dyn() -> Dynamics:
     return Dynamics(load_robot_config())
-
-
-def home_joints(dyn: Dynamics) -> np.ndarray:
-    return dyn.kin.joints_from_pose(dyn.kin.home_pose)
-
-
-def trajectory_msg(
-    samples,
-    *,
-    start_delay: float | None = None,
-    node=None,
-    every: int = 1,
-    with_effort: bool = True,
-) -> JointTrajectory:
-    """A JointTrajectory of planned samples (time from 0), optionally stamped in the future."""
-    msg = JointTrajectory()
-    msg.joint_names = JOINTS
-    for k in range(0, len(samples.t), every):
-        msg.points.append(
-            point_msg(
-                samples.q[k],
-                samples.qd[k],
-                samples.qdd[k],
-                samples.tau[k] if with_effort else None,
-                samples.t[k],
-            )
-        )
-    if start_delay is not None:
-        ns = node.get_clock().now().nanoseconds + round(start_delay * 1e9)
-        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
-    return msg
-
-
-def adept_from_home(dyn: Dynamics, law: Law = Law.TIME_OPTIMAL):
-    """Planned Adept moves that start at the driver's home pose: home -> pick -> place."""
-    home = np.array([*dyn.kin.home_pose[:3], 0.0])
-    a = plan_move(dyn.config, home, PICK, MoveOptions(law=law), dynamics=dyn)
-    b = plan_move(dyn.config, PICK, PLACE, MoveOptions(law=law), dynamics=dyn)
-    return a, b
-
-
-class DriverClient:
-    """Action client, services and topic subscriptions of a running driver, for tests."""
-
-    def __init__(self, node) -> None:
-        from geometry_msgs.msg import PoseStamped
-        from sensor_msgs.msg import JointState
-
-        self.node = node
-        self.action = ActionClient(node, ExecuteTrajectory, "execute_trajectory")
-        self.enable = node.create_client(Trigger, "par4_driver/enable")
-        self.stop = node.create_client(Trigger, "par4_driver/stop")
-        self.home = node.create_client(Trigger, "par4_driver/home")
-        self.joint_states: list = []
-        self.poses: list = []
-        self.outputs: list[TimedOutput] = []
-        self.feedback: list = []
-        node.create_subscription(JointState, "joint_states", self.joint_states.append, 100)
-        node.create_subscription(PoseStamped, "tcp_pose", self.poses.append, 100)
-        node.create_subscription(TimedOutput, "digital_outputs", self.outputs.append, 10)
-
-    def wait_ready(self, timeout: float = 30.0) -> None:
-        assert self.action.wait_for_server(timeout_sec=timeout), "execute_trajectory not found"
-        wait_until(lambda: len(self.joint_states) > 5, timeout, "joint_states from the driver")
-
-    def call(self, client, timeout: float = 10.0) -> Trigger.Response:
-        assert client.wait_for_service(timeout_sec=timeout)
-        return client.call(Trigger.Request(), timeout_sec=timeout)
-
-    def send(self, traj: JointTrajectory, outputs=(), **goal_fields):
-        goal = ExecuteTrajectory.Goal()
-        goal.trajectory = traj
-        goal.outputs = list(outputs)
-        for k, v in goal_fields.items():
-            setattr(goal, k, v)
-        self.feedback = []  # feedback of this goal only
-        fut = self.action.send_goal_async(goal, feedback_callback=self._fb)
-        wait_until(fut.done, 10, "goal response")
-        handle = fut.result()
-        assert handle.accepted
-        return handle
-
-    def _fb(self, msg) -> None:
-        self.feedback.append(msg.feedback)
-
-    @staticmethod
-    def result(handle, timeout: float = 15.0):
-        fut = handle.get_result_async()
-        wait_until(fut.done, timeout, "action result")
-        return fut.result().result
-
-    def latest_q(self) -> np.ndarray:
-        js = self.joint_states[-1]
-        return np.array([js.position[js.name.index(n)] for n in JOINTS])
-
-
-def output(t: float, name: str, value: bool) -> TimedOutput:
-    return TimedOutput(time_from_start=seconds_to_duration(t), name=name, value=value)
 
 
 @pytest.fixture
@@ -167,6 +36,5 @@ def driver(ros_process, ros_node, tmp_path):
         return client
 
     yield start
-    for ctx in made:
+    for ctx in made:  # the processes are stopped by ros_process's finaliser
         ctx.__exit__(None, None, None)
-    time.sleep(0)  # processes are stopped by ros_process's finaliser

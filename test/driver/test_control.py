@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PICK, PLACE, adept_from_home
+from driver_helpers import PICK, PLACE, adept_from_home
 
 from par4_driver.control import Controller, ControllerParams, GoalStatus, Mode
 from par4_driver.execution import GoalRejected, ResultCode, plan_from_points

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import (
+from driver_helpers import (
     JOINTS,
     PICK,
     PLACE,

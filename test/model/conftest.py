@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from model_helpers import random_poses
 
 from par4_driver.config import RobotConfig, load_robot_config
 from par4_driver.kinematics import Kinematics
@@ -23,22 +24,6 @@ def plate_config(request: pytest.FixtureRequest, default_config: RobotConfig) ->
 @pytest.fixture(scope="session")
 def kin(plate_config: RobotConfig) -> Kinematics:
     return Kinematics(plate_config)
-
-
-def random_poses(config: RobotConfig, n: int, seed: int = 0) -> np.ndarray:
-    """n poses uniformly in the nominal cylinder (θ in its range), fixed seed."""
-    rng = np.random.default_rng(seed)
-    ws = config.workspace
-    r = ws.diameter / 2 * np.sqrt(rng.uniform(0, 1, n))
-    phi = rng.uniform(0, 2 * np.pi, n)
-    return np.column_stack(
-        [
-            r * np.cos(phi),
-            r * np.sin(phi),
-            rng.uniform(ws.z_min, ws.z_max, n),
-            rng.uniform(ws.theta_min, ws.theta_max, n),
-        ]
-    )
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import random_poses
+from model_helpers import random_poses
 
 from par4_driver.config import Payload, RobotConfig
 from par4_driver.dynamics import Dynamics

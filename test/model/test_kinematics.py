@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import random_poses
+from model_helpers import random_poses
 
 from par4_driver.config import JointLimits, RobotConfig
 from par4_driver.errors import KinematicsError

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ADEPT, random_pairs
+from motion_helpers import ADEPT, random_pairs
 
 from par4_driver.errors import PlanningError
 from par4_planner.cycle import Law, MoveOptions, adaptive_law_for, plan_move

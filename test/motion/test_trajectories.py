@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import ADEPT, random_pairs
+from motion_helpers import ADEPT, random_pairs
 
 from par4_driver.config import JointLimits
 from par4_driver.dynamics import Dynamics
