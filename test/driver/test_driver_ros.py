@@ -285,7 +285,10 @@ def _set_hw_param(node, name: str, value) -> None:
     ],
 )
 def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, words) -> None:
-    client = driver(hardware={"fidelity": "servo"})
+    # Faults are injected through set_parameters, whose /parameter_events publication can
+    # block the driver process for ~0.3 s (a reliable DDS write holding the GIL): keep the
+    # loop watchdog (tested on its own) out of the way, this test is about the faults.
+    client = driver(hardware={"fidelity": "servo"}, driver_params={"max_period": 2.0})
     a, _ = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
     # a slower move (20 m/s²) leaves time for the fault to hit it in motion
