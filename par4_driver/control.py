@@ -335,6 +335,10 @@ class Controller:
         pending = self.pending
         if pending is not None and now >= pending.plan.start - 1e-9:
             self.pending = None
+            # A late loop period must not skip the start of a queued goal (that would be a jump
+            # from where the previous goal left the robot): the schedule slips instead.
+            if now - pending.plan.start > self.params.period:
+                pending.plan.start = now
             if self.mode in (Mode.EXECUTING, Mode.IDLE):
                 try:
                     self._activate(pending, now)

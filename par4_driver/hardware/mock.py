@@ -88,12 +88,23 @@ HOLD_ACCELERATION = 5e-3
 HOLD_VELOCITY = 10e-3
 
 
-def _hold(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Set-point (position, velocity) ``t`` seconds after a command (q, v, a)."""
-    ta = min(t, HOLD_ACCELERATION)
-    tv = min(t, HOLD_VELOCITY)
+def _hold(
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    t: float,
+    t_acc: float = HOLD_ACCELERATION,
+    t_vel: float = HOLD_VELOCITY,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Set-point (position, velocity) ``t`` seconds after a command (q, v, a).
+
+    The acceleration is extrapolated for at most ``t_acc``, the velocity for at most ``t_vel``;
+    after that the set-point stands still.
+    """
+    ta = min(t, t_acc)
+    tv = min(t, t_vel)
     q_ref = q + v * tv + a * ta * (tv - 0.5 * ta)
-    v_ref = v + a * ta if t <= HOLD_VELOCITY else np.zeros_like(v)
+    v_ref = v + a * ta if t <= t_vel else np.zeros_like(v)
     return q_ref, v_ref
 
 
@@ -217,10 +228,16 @@ class MockHardware(HardwareInterface):
             # velocity and acceleration (second-order hold) until the next command
             tc = now - self.t_cmd if self.t_cmd is not None else dt
             qdd = np.asarray(self.cmd.acceleration, dtype=float)
-            # (uncapped: the ideal robot is wherever the last command says it is by now)
-            qd = np.asarray(self.cmd.velocity, dtype=float)
-            self.q = np.asarray(self.cmd.position, dtype=float) + qd * tc + 0.5 * qdd * tc * tc
-            self.qd = qd + qdd * tc
+            # the ideal robot is wherever the last command says it is by now; only a stalled
+            # master (tens of ms) stops the extrapolation
+            self.q, self.qd = _hold(
+                np.asarray(self.cmd.position, dtype=float),
+                np.asarray(self.cmd.velocity, dtype=float),
+                qdd,
+                tc,
+                20e-3,
+                50e-3,
+            )
             if not self._refresh_model():
                 return ReturnType.ERROR
             self.tau = self._A @ qdd + self._b_nf + self._friction(self.qd)

@@ -41,13 +41,28 @@ def test_lifecycle_transitions(ros_process, ros_node, tmp_path) -> None:
     with spinning(node):
         assert get.wait_for_service(timeout_sec=20)
 
+        # A response can be lost when the service is discovered before its reply path is
+        # matched (a known DDS start-up race): retry the idempotent query, and confirm a
+        # transition whose reply was lost by querying the state.
         def state() -> str:
-            return get.call(GetState.Request(), timeout_sec=20).current_state.label
+            for _ in range(4):
+                res = get.call(GetState.Request(), timeout_sec=5)
+                if res is not None:
+                    return res.current_state.label
+            raise TimeoutError("get_state never answered")
+
+        goal_state = {
+            Transition.TRANSITION_CONFIGURE: "inactive",
+            Transition.TRANSITION_ACTIVATE: "active",
+            Transition.TRANSITION_DEACTIVATE: "inactive",
+            Transition.TRANSITION_CLEANUP: "unconfigured",
+        }
 
         def transition(tid: int) -> bool:
             req = ChangeState.Request()
             req.transition.id = tid
-            return change.call(req, timeout_sec=20).success
+            res = change.call(req, timeout_sec=10)
+            return res.success if res is not None else state() == goal_state[tid]
 
         assert state() == "unconfigured"
         assert transition(Transition.TRANSITION_CONFIGURE)
