@@ -22,7 +22,7 @@ from par4_driver.errors import PlanningError
 from .limits import JointLimitSet, require_within_limits
 from .paths import CompositePath, cycle_path, half_ellipse_path, plate_angle_change
 from .ruckig_moves import AxisLimits, cartesian_move
-from .timelaws import AdaptiveLaw, SineRampLaw, TimeLaw
+from .timelaws import SineRampLaw, TimeLaw, adaptive_law_on_path
 from .topp import ToppLimits, time_optimal_law
 from .trajectory import PathTrajectory, Trajectory, TrajectorySamples
 
@@ -126,13 +126,7 @@ def _poses(
 
 def adaptive_law_for(path: CompositePath, opts: MoveOptions) -> TimeLaw:
     """The adaptive law of §4.1.3.2 on a cycle path: v₂ from (4.18) at the tightest corner."""
-    S = path.length
-    corners = [seg for seg in path.segments if hasattr(seg, "min_radius")]
-    if not path.corners or not corners:
-        return AdaptiveLaw(S, 0.0, 0.0, 0.0, opts.a_max)
-    r_min = min(seg.min_radius for seg in corners)
-    v2 = opts.corner_speed_factor * math.sqrt(opts.a_max * r_min)
-    return AdaptiveLaw(S, path.corners[0], S - path.corners[-1], v2, opts.a_max)
+    return adaptive_law_on_path(path, opts.a_max, opts.corner_speed_factor)
 
 
 def plan_move(

@@ -97,8 +97,8 @@ def _ruckig(
     return _calculate(inp, dofs)
 
 
-class RuckigJointTrajectory(Trajectory):
-    """A Ruckig move in joint space; poses come from the DGM when sampled."""
+class _RuckigMove(Trajectory):
+    """A computed Ruckig trajectory, sampled per axis as (position, velocity, acceleration)."""
 
     def __init__(
         self, traj: _RuckigTrajectory, dynamics: Dynamics, payload: Payload | None = None
@@ -108,12 +108,19 @@ class RuckigJointTrajectory(Trajectory):
         self.dynamics = dynamics
         self.payload = payload
 
-    def at_time(self, t: ArrayLike) -> tuple[F64, F64, F64]:
-        scalar = np.ndim(t) == 0
+    def _pva(self, t: ArrayLike) -> tuple[F64, F64, F64, F64]:
+        """Times (clipped) and p, v, a at them, each (n, dofs)."""
         ts = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        pva = np.array([self._traj.at_time(float(x)) for x in ts])  # (n, 3, 4)
-        q, qd, qdd = pva[:, 0], pva[:, 1], pva[:, 2]
-        return (q[0], qd[0], qdd[0]) if scalar else (q, qd, qdd)
+        pva = np.array([self._traj.at_time(float(x)) for x in ts])  # (n, 3, dofs)
+        return ts, pva[:, 0], pva[:, 1], pva[:, 2]
+
+
+class RuckigJointTrajectory(_RuckigMove):
+    """A Ruckig move in joint space; poses come from the DGM when sampled."""
+
+    def at_time(self, t: ArrayLike) -> tuple[F64, F64, F64]:
+        _, q, qd, qdd = self._pva(t)
+        return (q[0], qd[0], qdd[0]) if np.ndim(t) == 0 else (q, qd, qdd)
 
     def sample(self, period: float = 1e-3, *, check_limits: bool = False) -> TrajectorySamples:
         t = self.times(period)
@@ -127,21 +134,11 @@ class RuckigJointTrajectory(Trajectory):
         return TrajectorySamples(t, X, Xd, Xdd, Xddd, q, qd, qdd, tau)
 
 
-class RuckigCartesianTrajectory(Trajectory):
+class RuckigCartesianTrajectory(_RuckigMove):
     """A Ruckig move of the pose X = (x, y, z, θ), resolved into joints by the IGM."""
 
-    def __init__(
-        self, traj: _RuckigTrajectory, dynamics: Dynamics, payload: Payload | None = None
-    ):
-        self._traj = traj
-        self.duration = float(traj.duration)
-        self.dynamics = dynamics
-        self.payload = payload
-
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
-        ts = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        pva = np.array([self._traj.at_time(float(x)) for x in ts])
-        X, Xd, Xdd = pva[:, 0], pva[:, 1], pva[:, 2]
+        ts, X, Xd, Xdd = self._pva(t)
         # Ruckig's jerk is piecewise constant; differences of the acceleration recover it
         Xddd = np.gradient(Xdd, ts, axis=0) if ts.size > 2 else np.zeros_like(Xdd)
         return CartesianSamples(ts, X, Xd, Xdd, Xddd)

@@ -21,6 +21,7 @@ __all__ = [
     "PulseLaw",
     "SineRampLaw",
     "TimeLaw",
+    "adaptive_law_on_path",
     "synchronise_sine_ramp",
 ]
 
@@ -231,6 +232,17 @@ def AdaptiveLaw(  # noqa: N802 - a constructor, named like the class it builds
     if abs(law.distance - length) > 1e-9 * max(1.0, length):
         raise PlanningError(f"adaptive law: reached {law.distance} m of {length} m")
     return law
+
+
+def adaptive_law_on_path(path, a_max: float, corner_speed_factor: float = 0.95) -> PulseLaw:
+    """The adaptive law on a cycle path (``paths.cycle_path``): v₂ from (4.18) at its tightest
+    corner, v₂ = factor √(a_max r_min); a path without corners gets two pulses of peak a_max."""
+    S = path.length
+    corners = [seg for seg in path.segments if hasattr(seg, "min_radius")]
+    if not path.corners or not corners:
+        return AdaptiveLaw(S, 0.0, 0.0, 0.0, a_max)
+    v2 = corner_speed_factor * math.sqrt(a_max * min(seg.min_radius for seg in corners))
+    return AdaptiveLaw(S, path.corners[0], S - path.corners[-1], v2, a_max)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from par4_driver.errors import PlanningError
 from par4_driver.kinematics import Kinematics
 
 from .paths import CompositePath
-from .timelaws import AdaptiveLaw, CubicLaw, TimeLaw
+from .timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
 
 __all__ = ["PathConstraints", "ToppLimits", "time_optimal_law"]
 
@@ -442,14 +442,9 @@ def time_optimal_law(
 
 
 def _pulse_candidate(path: CompositePath, pc: PathConstraints) -> TimeLaw | None:
-    """The adaptive constant-jerk law on ``path`` (v₂ = 0.95 √(a_max r_min)), or None."""
-    corners = [seg for seg in path.segments if hasattr(seg, "min_radius")]
-    S = path.length
+    """The adaptive constant-jerk law on ``path`` at the same a_max, or None if it has none."""
     try:
-        if not corners or not path.corners:
-            return AdaptiveLaw(S, 0.0, 0.0, 0.0, pc.a_max)
-        v2 = 0.95 * math.sqrt(pc.a_max * min(seg.min_radius for seg in corners))
-        return AdaptiveLaw(S, path.corners[0], S - path.corners[-1], v2, pc.a_max)
+        return adaptive_law_on_path(path, pc.a_max)
     except PlanningError:
         return None
 
