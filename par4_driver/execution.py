@@ -116,6 +116,13 @@ class JointTrajectoryPlan:
         """q, q̇, q̈, effort at trajectory times tau (clipped); arrays (n, 4) or (4,)."""
         scalar = np.ndim(tau) == 0
         t = np.clip(np.atleast_1d(np.asarray(tau, dtype=float)), self.t[0], self.t[-1])
+        if self.t.size == 1:  # a single point (before prepend_state): hold it
+            rows = np.zeros(t.size, dtype=int)
+            q = self.q[rows]
+            qd = np.zeros_like(q) if self.qd is None else self.qd[rows]
+            qdd = np.zeros_like(q) if self.qdd is None else self.qdd[rows]
+            eff = np.zeros_like(q) if self.effort is None else self.effort[rows]
+            return (q[0], qd[0], qdd[0], eff[0]) if scalar else (q, qd, qdd, eff)
         k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 2)
         h = (self.t[k + 1] - self.t[k])[:, None]
         u = ((t - self.t[k])[:, None]) / h

@@ -118,46 +118,46 @@ class ClothoidCorner:
         self.end = self.vertex + size * d2
         self._mid_local = np.array([self.scale * C1, self.scale * S1])
         self._basis = np.stack([self.e1, self.e2])  # local (2-D) -> base frame, (2, 3)
-        self._R = self._mirror
-        self._end = self._end_local
+        # the mirrored half in the base frame: d^k/du^k flips sign with k (σ = length − u)
+        signs = np.array([1.0, -1.0, 1.0, -1.0])[:, None, None]
+        self._mirror_basis = signs * (self._mirror.T @ self._basis)[None]  # (4, 2, 3)
+        self._second_origin = self.start + self._end_local @ self._basis
 
     @property
     def min_radius(self) -> float:
         """Smallest radius of curvature [m], at the junction of the two clothoids."""
         return 1.0 / self.kappa_max
 
-    def _half(self, sigma: F64) -> tuple[F64, ...]:
-        """Local 2-D p and its three derivatives (n, 2) of the first clothoid at σ ∈ [0, Lc]."""
+    def _half(self, sigma: F64) -> F64:
+        """Local 2-D p and its three derivatives, stacked (4, n, 2), of the first clothoid."""
         u = sigma / self.scale
         S, C = fresnel(u)
         phi = 0.5 * math.pi * u * u  # tangent angle
-        k = (self.kappa_max / self.half_length) * sigma  # curvature, linear in σ
         dk = self.kappa_max / self.half_length
+        k = dk * sigma  # curvature, linear in σ
         c, s = np.cos(phi), np.sin(phi)
-        n = sigma.size
-        p, t, ddp, dddp = (np.empty((n, 2)) for _ in range(4))
-        p[:, 0], p[:, 1] = self.scale * C, self.scale * S
-        t[:, 0], t[:, 1] = c, s
-        ddp[:, 0], ddp[:, 1] = -k * s, k * c  # κ n with n = (−sin φ, cos φ)
+        h = np.empty((4, sigma.size, 2))
+        h[0, :, 0], h[0, :, 1] = self.scale * C, self.scale * S  # p
+        h[1, :, 0], h[1, :, 1] = c, s  # first derivative: the tangent t
+        h[2, :, 0], h[2, :, 1] = -k * s, k * c  # second: κ n with n = (−sin φ, cos φ)
         kk = k * k
-        dddp[:, 0], dddp[:, 1] = -dk * s - kk * c, dk * c - kk * s  # κ' n − κ² t
-        return p, t, ddp, dddp
+        h[3, :, 0], h[3, :, 1] = -dk * s - kk * c, dk * c - kk * s  # third: κ' n − κ² t
+        return h
 
     def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
         """p and its three derivatives at local arc lengths u ∈ [0, length] (n,)."""
         second = u > self.half_length
         # Both halves from one evaluation: the second clothoid is the first one run from the
         # end, mirrored across the corner's bisector (σ = length − u, d/du = −d/dσ).
-        sigma = np.where(second, self.length - u, u)
-        p, dp, ddp, dddp = self._half(sigma)
-        if np.any(second):
-            R = self._R
-            p[second] = self._end + p[second] @ R.T
-            dp[second] = -(dp[second] @ R.T)
-            ddp[second] = ddp[second] @ R.T
-            dddp[second] = -(dddp[second] @ R.T)
-        basis = self._basis
-        return self.start + p @ basis, dp @ basis, ddp @ basis, dddp @ basis
+        h = self._half(np.where(second, self.length - u, u))
+        out = h @ self._basis  # (4, n, 3): the first clothoid, local -> base frame
+        if second.any():
+            # the second: start + (end + h Rᵀ) basis, derivative k with the sign (−1)^k
+            out = np.where(second[None, :, None], h @ self._mirror_basis, out)
+            out[0] += np.where(second[:, None], self._second_origin, self.start)
+        else:
+            out[0] += self.start
+        return out[0], out[1], out[2], out[3]
 
     @property
     def _end_local(self) -> F64:

@@ -87,4 +87,6 @@ def ros_process() -> Iterator[Callable[..., RosProcess]]:
 
     yield start
     for proc in reversed(started):
-        proc.stop()
+        code = proc.stop()
+        # pytest shows captured output only for failing tests: this is the process's side of it
+        print(f"----- {proc.name} (exit {code}) -----\n{proc.output}")

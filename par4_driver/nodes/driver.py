@@ -174,6 +174,23 @@ class DriverNode(LifecycleNode):
         except Exception as err:
             self.get_logger().error(f"configure failed: {err}")
             return TransitionCallbackReturn.FAILURE
+        self._create_interfaces()
+        self.get_logger().info(
+            f"configured: robot '{self.config.name}', hardware '{plugin_name}' "
+            f"({self.hw.status()}), {rate:.0f} Hz"
+        )
+        return TransitionCallbackReturn.SUCCESS
+
+    def _create_interfaces(self) -> None:
+        """Create the topics, services and action once, at the first configure.
+
+        They live as long as the node: destroying entities while a multi-threaded executor is
+        building its wait set in another thread crashes rclpy (``InvalidHandle: cannot use
+        Destroyable because destruction was requested``), so cleanup keeps them and the
+        callbacks answer "not configured" until the next configure.
+        """
+        if hasattr(self, "action"):
+            return
         # deep history: a reliable writer whose history fills with unacknowledged samples blocks
         # in write() (holding the GIL), which would stall the control loop
         self.pub_js = self.create_publisher(JointState, "joint_states", 200)
@@ -198,11 +215,6 @@ class DriverNode(LifecycleNode):
         )
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.get_logger().info(
-            f"configured: robot '{self.config.name}', hardware '{plugin_name}' "
-            f"({self.hw.status()}), {rate:.0f} Hz"
-        )
-        return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
@@ -232,14 +244,7 @@ class DriverNode(LifecycleNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._shutdown_loop()
-        self.action.destroy()
-        for s in self.srv:
-            self.destroy_service(s)
-        self.destroy_subscription(self.sub)
-        self.destroy_timer(self.diag_timer)
-        for p in (self.pub_js, self.pub_out, self.pub_diag):
-            self.destroy_publisher(p)
-        self.controller = None
+        self.controller = None  # the interfaces stay (see _create_interfaces) and say so
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -468,18 +473,30 @@ class DriverNode(LifecycleNode):
 
     # ---- services ----------------------------------------------------------------------------
 
+    def _not_configured(self, res: Trigger.Response) -> bool:
+        if self.controller is None:
+            res.success, res.message = False, "driver is not configured (lifecycle: unconfigured)"
+            return True
+        return False
+
     def _on_enable(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if self._not_configured(res):
+            return res
         now = time.monotonic()
         msg = self.controller.reset(now) or self.controller.enable(now)
         res.success, res.message = not msg, msg or f"enabled ({self.controller.mode.value})"
         return res
 
     def _on_stop(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if self._not_configured(res):
+            return res
         self.controller.stop(time.monotonic(), "stop service")
         res.success, res.message = True, f"stopping ({self.controller.mode.value})"
         return res
 
     def _on_home(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if self._not_configured(res):
+            return res
         msg = self.controller.home(time.monotonic(), self.home_joints)
         res.success, res.message = not msg, msg or "homing"
         return res

@@ -23,6 +23,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import spinning, wait_until
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.conversions import point_msg
@@ -80,6 +81,21 @@ def test_lifecycle_transitions(ros_process, ros_node, tmp_path) -> None:
         time.sleep(0.3)  # asserting an absence: give a late message time to show up
         late = [m for m in states if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t_off]
         assert late == []  # publication stopped with the loop
+
+        # unconfigured, the services answer and say why; a second life cycle works
+        stop = node.create_client(Trigger, "par4_driver/stop")
+        assert stop.wait_for_service(timeout_sec=10)
+        res = None
+        for _ in range(3):  # a new client's first reply can be lost (see state())
+            res = res or stop.call(Trigger.Request(), timeout_sec=5)
+        assert res is not None
+        assert not res.success
+        assert "not configured" in res.message
+        assert transition(Transition.TRANSITION_CONFIGURE)
+        assert transition(Transition.TRANSITION_ACTIVATE)
+        n = len(states)
+        wait_until(lambda: len(states) > n + 20, 10, "joint_states after re-activation")
+        assert proc.proc.poll() is None, proc.output
 
 
 def test_unknown_plugin_fails_configure_with_names(ros_process, tmp_path) -> None:
