@@ -49,29 +49,41 @@ class Dynamics:
 
     # ---- building blocks -----------------------------------------------------------------------
 
+    def _weighted_forces(
+        self, X: F64, Xd: F64, Xdd: F64, m_a: float, m_b: float, m_d: float
+    ) -> F64:
+        """Σ_k m_k T_kᵀ (p̈_k − g⃗) over the half-plates A, B and the payload D, (n, 4) [N, N·m].
+
+        p̈_k = Ẍ + κ_k h (n'(θ) θ̈ + n''(θ) θ̇²) for the half-plates (3.23), D̈ = Ẍ for the
+        payload; the θ row of T_kᵀ is κ_k h n'(θ)·p̈_k, which reduces to
+        κ_k h (n'·Ẍ + κ_k h θ̈) because |n'| = 1 and n'·n'' = 0.
+        """
+        g, h = self.params.g, self.h
+        ka, kb = self.kappa
+        m = m_a + m_b + m_d
+        m1 = (m_a * ka + m_b * kb) * h  # first moment of the half-plate shifts
+        m2 = (m_a * ka * ka + m_b * kb * kb) * h * h  # second moment
+        s, c = np.sin(X[:, 3]), np.cos(X[:, 3])
+        th_d, th_dd = Xd[:, 3], Xdd[:, 3]
+        th_d2 = th_d * th_d
+        f = np.empty_like(X)
+        # n' = (−cos θ, −sin θ, 0), n'' = (sin θ, −cos θ, 0)
+        f[:, 0] = m * Xdd[:, 0] + m1 * (-c * th_dd + s * th_d2)
+        f[:, 1] = m * Xdd[:, 1] + m1 * (-s * th_dd - c * th_d2)
+        f[:, 2] = m * (Xdd[:, 2] + g)
+        f[:, 3] = m1 * (-c * Xdd[:, 0] - s * Xdd[:, 1]) + m2 * th_dd
+        return f
+
     def _point_forces(self, X: F64, Xd: F64, Xdd: F64) -> tuple[F64, F64, F64]:
         """Generalised forces on X per unit mass of half-plates A and B, and of the payload.
 
         Returns f_A, f_B, f_D, each (n, 4): T_kᵀ (p̈_k − g⃗) for k = A, B, and (D̈ − g⃗, 0).
         """
-        g = self.params.g
-        s, c = np.sin(X[:, 3]), np.cos(X[:, 3])
-        dn = np.stack([-c, -s], axis=1)  # n'(θ), xy components (z = 0)
-        ddn = np.stack([s, -c], axis=1)  # n''(θ)
-        th_d, th_dd = Xd[:, 3:4], Xdd[:, 3:4]
-        out = []
-        for kappa in self.kappa:
-            acc = Xdd[:, :3].copy()
-            acc[:, :2] += kappa * self.h * (dn * th_dd + ddn * th_d**2)  # (3.23)
-            acc[:, 2] += g
-            f = np.empty_like(X)
-            f[:, :3] = acc
-            f[:, 3] = kappa * self.h * np.einsum("nc,nc->n", dn, acc[:, :2])  # T_kᵀ row θ
-            out.append(f)
-        fD = np.zeros_like(X)
-        fD[:, :3] = Xdd[:, :3]
-        fD[:, 2] += g
-        return out[0], out[1], fD
+        return (
+            self._weighted_forces(X, Xd, Xdd, 1.0, 0.0, 0.0),
+            self._weighted_forces(X, Xd, Xdd, 0.0, 1.0, 0.0),
+            self._weighted_forces(X, Xd, Xdd, 0.0, 0.0, 1.0),
+        )
 
     def _jt(self, X: F64, q: F64, forces: F64, jacobians: tuple[F64, F64] | None = None) -> F64:
         """Jᵀ f = J_q J_x⁻ᵀ f for stacked forces (n, 4, m) → torques (n, 4, m).
@@ -147,8 +159,7 @@ class Dynamics:
         (X, Xd, Xdd, q, qd, qdd), single = self._batch(X, Xd, Xdd, q, qd, qdd)
         p = self.params
         pay = self.config.payload if payload is None else payload
-        fA, fB, fD = self._point_forces(X, Xd, Xdd)
-        f_plate = p.m1 * fA + p.m2 * fB + pay.mass * fD
+        f_plate = self._weighted_forces(X, Xd, Xdd, p.m1, p.m2, pay.mass)
         f_plate[:, 3] += self.rho2 * pay.inertia * Xdd[:, 3]
         tau = self._jt(X, q, f_plate[..., None], jacobians)[..., 0]
         tau += p.i_act * qdd - np.cos(q) * p.gravity_moment + p.f_s * np.sign(qd) + p.f_v * qd
@@ -159,8 +170,7 @@ class Dynamics:
     ) -> F64:
         """The payload's share of the torques [N·m], (n, 4): Jᵀ [m_p (D̈ − g⃗); ρ² i_p θ̈]."""
         (X, Xd, Xdd, q), single = self._batch(X, Xd, Xdd, q)
-        _, _, fD = self._point_forces(X, Xd, Xdd)
-        f = payload.mass * fD
+        f = self._weighted_forces(X, Xd, Xdd, 0.0, 0.0, payload.mass)
         f[:, 3] += self.rho2 * payload.inertia * Xdd[:, 3]
         tau = self._jt(X, q, f[..., None])[..., 0]
         return tau[0] if single else tau
@@ -198,7 +208,7 @@ class Dynamics:
         qd = np.asarray(qd, dtype=float)
         pay = self.config.payload if payload is None else payload
         p = self.params
-        d, dA, dn, ddn = (a[0] for a in kin._chain_vectors(X[None], q[None]))
+        d, dA, dn, ddn, _ = (a[0] for a in kin._chain_vectors(X[None], q[None]))
         kh = kin.k * kin.h
         Jx = np.empty((4, 4))
         Jx[:, :3] = d

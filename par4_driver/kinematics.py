@@ -105,6 +105,7 @@ class Kinematics:
         self.w = g.arm_directions
         self.k = g.plate_shift
         self.e = g.plate_offsets
+        self._pe = self.P[:, :2] - self.e[:, :2]  # horizontal P_i − e_i, (4, 2)
         self.yaw_gain = config.amplifier.yaw_gain
         self.q_min = config.joint_limits.position_min
         self.q_max = config.joint_limits.position_max
@@ -241,23 +242,33 @@ class Kinematics:
 
     # ---- velocity model ------------------------------------------------------------------------
 
-    def _chain_vectors(self, Xb: F64, qb: F64) -> tuple[F64, F64, F64, F64]:
-        """d = A − B (n, 4, 3), ∂A/∂q (n, 4, 3), n'(θ) (n, 3), n''(θ) (n, 3)."""
-        A = self.arm_points(qb)
-        B = self.plate_points(Xb)
-        if A.ndim == 2:
-            A, B = A[None], B[None]
-        d = A - B
+    def _chain_vectors(self, Xb: F64, qb: F64) -> tuple[F64, F64, F64, F64, F64]:
+        """d = A − B (n, 4, 3), ∂A/∂q (n, 4, 3), n'(θ) (n, 3), n''(θ) (n, 3), ∂²A/∂q² (n, 4, 3).
+
+        One pass (one sin/cos of q and θ) of ``arm_points`` − ``plate_points`` and their
+        derivatives: A = P + L (cos q w, −sin q) (2.36), B = X + k h (−sin θ, cos θ, 0) + e.
+        """
         sq, cq = np.sin(qb), np.cos(qb)
+        Lc, Ls = self.L * cq, self.L * sq
+        s, c = np.sin(Xb[:, 3:4]), np.cos(Xb[:, 3:4])
+        kh = self.k * self.h
+        wx, wy = self.w[:, 0], self.w[:, 1]
+        d = np.empty((Xb.shape[0], 4, 3))
+        d[..., 0] = self._pe[:, 0] + Lc * wx - Xb[:, 0:1] + kh * s
+        d[..., 1] = self._pe[:, 1] + Lc * wy - Xb[:, 1:2] - kh * c
+        d[..., 2] = -Ls - Xb[:, 2:3]
         dA = np.empty_like(d)
-        dA[..., 0] = -self.L * sq * self.w[:, 0]
-        dA[..., 1] = -self.L * sq * self.w[:, 1]
-        dA[..., 2] = -self.L * cq
-        s, c = np.sin(Xb[:, 3]), np.cos(Xb[:, 3])
+        dA[..., 0] = -Ls * wx
+        dA[..., 1] = -Ls * wy
+        dA[..., 2] = -Lc
+        ddA = np.empty_like(d)
+        ddA[..., 0] = -Lc * wx
+        ddA[..., 1] = -Lc * wy
+        ddA[..., 2] = Ls
         zero = np.zeros_like(s)
-        dn = np.stack([-c, -s, zero], axis=-1)  # n'(θ)
-        ddn = np.stack([s, -c, zero], axis=-1)  # n''(θ)
-        return d, dA, dn, ddn
+        dn = np.concatenate([-c, -s, zero], axis=1)  # n'(θ)
+        ddn = np.concatenate([s, -c, zero], axis=1)  # n''(θ)
+        return d, dA, dn, ddn, ddA
 
     def jacobians(self, X: ArrayLike, q: ArrayLike) -> tuple[F64, F64]:
         """J_x and J_q of J_x Ẋ = J_q q̇ (1.7), (3.13)–(3.14) / (3.51).
@@ -272,7 +283,7 @@ class Kinematics:
         qb, _ = _as_batch(q, "joints")
         if qb.shape != Xb.shape:
             raise KinematicsError(f"pose shape {Xb.shape} and joints shape {qb.shape} differ")
-        d, dA, dn, _ = self._chain_vectors(Xb, qb)
+        d, dA, dn, _, _ = self._chain_vectors(Xb, qb)
         Jx = np.empty((Xb.shape[0], 4, 4))
         Jx[..., :3] = d
         Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
@@ -311,7 +322,7 @@ class Kinematics:
         Differentiating d_i·ḋ_i = 0 gives c_i = ‖ḋ_i‖² + d_i·(A_i'' q̇_i² − k_i h n''(θ) θ̇²).
         With ``qdb`` None, q̇ = J_q⁻¹ J_x Ẋ is computed from the same chain vectors.
         """
-        d, dA, dn, ddn = self._chain_vectors(Xb, qb)
+        d, dA, dn, ddn, ddA = self._chain_vectors(Xb, qb)
         Jx = np.empty((Xb.shape[0], 4, 4))
         Jx[..., :3] = d
         Jx[..., 3] = self.k * self.h * np.einsum("nic,nc->ni", d, dn)
@@ -320,11 +331,6 @@ class Kinematics:
             qdb = np.einsum("nij,nj->ni", Jx, Xdb) / jq
         kh = (self.k * self.h)[None, :, None]
         dd = dA * qdb[..., None] - Xdb[:, None, :3] - kh * dn[:, None, :] * Xdb[:, None, 3:4]
-        sq, cq = np.sin(qb), np.cos(qb)
-        ddA = np.empty_like(d)
-        ddA[..., 0] = -self.L * cq * self.w[:, 0]
-        ddA[..., 1] = -self.L * cq * self.w[:, 1]
-        ddA[..., 2] = self.L * sq
         second = ddA * (qdb**2)[..., None] - kh * ddn[:, None, :] * (Xdb[:, 3:4] ** 2)[..., None]
         c = np.einsum("nic,nic->ni", dd, dd) + np.einsum("nic,nic->ni", d, second)
         return Jx, jq, c, qdb

@@ -113,13 +113,13 @@ def _poses(
         # the start yaw is only known modulo 2π: take the equivalent plate angle in range
         th0 = plate_angle_change(0.0, a[3], kin.yaw_gain, 0.0, (ws.theta_min, ws.theta_max))
     th1 = th0 + plate_angle_change(a[3], b[3], kin.yaw_gain, th0, (ws.theta_min, ws.theta_max))
-    for name, p, th in (("start", a, th0), ("goal", b, th1)):
-        rep = kin.igm_report(np.array([p[0], p[1], p[2], th]))
-        if not rep.ok[0]:
+    rep = kin.igm_report(np.array([[a[0], a[1], a[2], th0], [b[0], b[1], b[2], th1]]))
+    for i, (name, p) in enumerate((("start", a), ("goal", b))):
+        if not rep.ok[i]:
             raise PlanningError(
                 f"{name} pose {p.tolist()} is unreachable within the joint limits "
-                f"(chains reachable: {rep.reachable[0].tolist()}, within limits: "
-                f"{rep.within_limits[0].tolist()})"
+                f"(chains reachable: {rep.reachable[i].tolist()}, within limits: "
+                f"{rep.within_limits[i].tolist()})"
             )
     return a[:3], b[:3], th0, th1
 

@@ -67,9 +67,14 @@ class Line:
 
     def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
         """p, p', p'', p''' at local arc lengths u (n,)."""
-        p = self.a + u[:, None] * self.t
-        z = np.zeros_like(p)
-        return p, np.broadcast_to(self.t, p.shape).copy(), z, z.copy()
+        return tuple(self.stacked(u))
+
+    def stacked(self, u: F64) -> F64:
+        """p and its three derivatives at local arc lengths u (n,), stacked (4, n, 3)."""
+        out = np.zeros((4, u.size, 3))
+        out[0] = self.a + u[:, None] * self.t
+        out[1] = self.t
+        return out
 
 
 @lru_cache(maxsize=64)
@@ -92,9 +97,9 @@ class ClothoidCorner:
 
     def __init__(self, vertex: ArrayLike, d1: ArrayLike, d2: ArrayLike, size: float) -> None:
         self.vertex = np.asarray(vertex, dtype=float)
-        e1 = np.asarray(d1, dtype=float) / np.linalg.norm(d1)
-        d2 = np.asarray(d2, dtype=float) / np.linalg.norm(d2)
-        cosd = float(np.clip(e1 @ d2, -1.0, 1.0))
+        e1 = _unit(d1)
+        d2 = _unit(d2)
+        cosd = min(1.0, max(-1.0, float(e1 @ d2)))
         self.deflection = math.acos(cosd)  # Δ, angle between the two lines
         if not (1e-6 < self.deflection < math.pi - 1e-6):
             raise PlanningError(
@@ -103,8 +108,8 @@ class ClothoidCorner:
             )
         if size <= _EPS:
             raise PlanningError(f"clothoid corner: size {size} m must be > 0")
-        e2 = d2 - cosd * e1
-        e2 /= np.linalg.norm(e2)
+        sind = math.sin(self.deflection)
+        e2 = (d2 - cosd * e1) / sind  # in-plane normal to e1, towards d2
         self.e1, self.e2, self.d2 = e1, e2, d2
         half = self.deflection / 2
         self.u_end, S1, C1 = _fresnel_end(round(self.deflection, 12))
@@ -116,12 +121,17 @@ class ClothoidCorner:
         self.kappa_max = 2 * half / self.half_length  # κ = σ/A² with A² = Lc²/Δ (4.9)–(4.10)
         self.start = self.vertex - size * e1
         self.end = self.vertex + size * d2
-        self._mid_local = np.array([self.scale * C1, self.scale * S1])
-        self._basis = np.stack([self.e1, self.e2])  # local (2-D) -> base frame, (2, 3)
-        # the mirrored half in the base frame: d^k/du^k flips sign with k (σ = length − u)
+        self._mid_local = np.array([self.scale * C1, self.scale * S1])  # junction, local frame
+        self._basis = np.array([e1, e2])  # local (2-D) -> base frame, (2, 3)
+        # The corner is symmetric about the line through V at angle β = (π + Δ)/2 (the
+        # bisector). Reflecting across it, [[cos 2β, sin 2β], [sin 2β, −cos 2β]], maps the first
+        # clothoid run from the start onto the second run from the end (local end point
+        # size·((1, 0) + (cos Δ, sin Δ))), with d^k/du^k flipping sign with k (σ = length − u).
+        mirror = np.array([[-cosd, -sind], [-sind, cosd]])
         signs = np.array([1.0, -1.0, 1.0, -1.0])[:, None, None]
-        self._mirror_basis = signs * (self._mirror.T @ self._basis)[None]  # (4, 2, 3)
-        self._second_origin = self.start + self._end_local @ self._basis
+        self._mirror_basis = signs * (mirror.T @ self._basis)[None]  # (4, 2, 3)
+        end_local = np.array([size * (1.0 + cosd), size * sind])
+        self._second_origin = self.start + end_local @ self._basis
 
     @property
     def min_radius(self) -> float:
@@ -146,6 +156,10 @@ class ClothoidCorner:
 
     def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
         """p and its three derivatives at local arc lengths u ∈ [0, length] (n,)."""
+        return tuple(self.stacked(u))
+
+    def stacked(self, u: F64) -> F64:
+        """p and its three derivatives at local arc lengths u (n,), stacked (4, n, 3)."""
         second = u > self.half_length
         # Both halves from one evaluation: the second clothoid is the first one run from the
         # end, mirrored across the corner's bisector (σ = length − u, d/du = −d/dσ).
@@ -157,25 +171,7 @@ class ClothoidCorner:
             out[0] += np.where(second[:, None], self._second_origin, self.start)
         else:
             out[0] += self.start
-        return out[0], out[1], out[2], out[3]
-
-    @property
-    def _end_local(self) -> F64:
-        d = self.d2 @ np.stack([self.e1, self.e2]).T  # (cos Δ, sin Δ)
-        return np.array([self.size, 0.0]) + self.size * d
-
-    @property
-    def _mirror(self) -> F64:
-        """Reflection mapping the first clothoid (from the start) onto the second (from the end).
-
-        The corner is symmetric about the line through V at angle β = (π + Δ)/2 (the bisector);
-        reflecting across it, [[cos 2β, sin 2β], [sin 2β, −cos 2β]], maps the start to the end
-        and the incoming direction e1 to the reversed outgoing direction −d2.
-        """
-        two_beta = math.pi + self.deflection
-        return np.array(
-            [[math.cos(two_beta), math.sin(two_beta)], [math.sin(two_beta), -math.cos(two_beta)]]
-        )
+        return out
 
 
 class HalfEllipse:
@@ -200,15 +196,20 @@ class HalfEllipse:
 
     def evaluate(self, u: F64) -> tuple[F64, F64, F64, F64]:
         """p, p', p'', p''' at parameters u ∈ [0, d] (n,) (derivatives w.r.t. u)."""
+        return tuple(self.stacked(u))
+
+    def stacked(self, u: F64) -> F64:
+        """p and its three derivatives at parameters u (n,), stacked (4, n, 3)."""
         w = math.pi / self.length
         phi = w * u
         c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
         lx, hz = self.lam * self.ex, self.eta * self.ez
-        p = self.centre + c * lx + s * hz
-        dp = w * (-s * lx + c * hz)
-        ddp = -(w**2) * (c * lx + s * hz)
-        dddp = w**3 * (s * lx - c * hz)
-        return p, dp, ddp, dddp
+        out = np.empty((4, u.size, 3))
+        out[0] = self.centre + c * lx + s * hz
+        out[1] = w * (-s * lx + c * hz)
+        out[2] = -(w**2) * (c * lx + s * hz)
+        out[3] = w**3 * (s * lx - c * hz)
+        return out
 
 
 Segment = Line | ClothoidCorner | HalfEllipse
@@ -249,14 +250,22 @@ class CompositePath:
         bounds = self._bounds
         S = bounds[-1]
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, S)
-        n = s.size
-        p, dp, ddp, dddp = (np.empty((n, 3)) for _ in range(4))
-        seg_of = np.clip(np.searchsorted(bounds, s, side="right") - 1, 0, len(self.segments) - 1)
-        for k, seg in enumerate(self.segments):
-            sel = seg_of == k
-            if np.any(sel):
-                vals = seg.evaluate(np.clip(s[sel] - bounds[k], 0.0, seg.length))
-                p[sel], dp[sel], ddp[sel], dddp[sel] = vals
+        out = np.empty((4, s.size, 3))  # p and its three derivatives
+        if s.size < 2 or np.all(s[1:] >= s[:-1]):
+            # sorted (every trajectory): each segment owns a contiguous run of samples
+            cuts = np.searchsorted(s, bounds[1:-1], side="left").tolist()
+            for k, (i0, i1) in enumerate(zip([0, *cuts], [*cuts, s.size], strict=True)):
+                if i1 > i0:
+                    seg = self.segments[k]
+                    out[:, i0:i1] = seg.stacked(np.clip(s[i0:i1] - bounds[k], 0.0, seg.length))
+        else:
+            last = len(self.segments) - 1
+            seg_of = np.clip(np.searchsorted(bounds, s, side="right") - 1, 0, last)
+            for k, seg in enumerate(self.segments):
+                sel = seg_of == k
+                if sel.any():
+                    out[:, sel] = seg.stacked(np.clip(s[sel] - bounds[k], 0.0, seg.length))
+        p, dp, ddp, dddp = out
         S = max(S, _EPS)
         u = s / S
         d = self.theta_end - self.theta_start
@@ -402,3 +411,9 @@ def clothoid_series(lam: ArrayLike, A: float, terms: int = 12) -> tuple[F64, F64
             / (2 ** (2 * n - 1) * (4 * n - 1) * math.factorial(2 * n - 1))
         )
     return x, z
+
+
+def _unit(v: ArrayLike) -> F64:
+    """v / |v| for a 3-vector (no checks: callers pass non-zero directions)."""
+    v = np.asarray(v, dtype=float)
+    return v / math.sqrt(float(v @ v))

@@ -137,44 +137,37 @@ class PulseLaw(TimeLaw):
     def __post_init__(self) -> None:
         if len(self.durations) != len(self.peaks) or any(T < 0 for T in self.durations):
             raise PlanningError("pulse law: durations must be >= 0, one peak per pulse")
-        t0, v0, s0 = [0.0], [self.v_start], [0.0]
+        # Each pulse is two constant-jerk halves: (start time, s, v, a, jerk) per half.
+        t0, s0, v0, a0, jk = [0.0], [0.0], [self.v_start], [], []
         for T, A in zip(self.durations, self.peaks, strict=True):
-            t0.append(t0[-1] + T)
-            s0.append(s0[-1] + v0[-1] * T + A * T * T / 4)
-            v0.append(v0[-1] + A * T / 2)
+            h = T / 2
+            j = 2 * A / T if T > 0 else 0.0
+            for a_start, jerk in ((0.0, j), (A if T > 0 else 0.0, -j)):
+                a0.append(a_start)
+                jk.append(jerk)
+                s, v = s0[-1], v0[-1]
+                t0.append(t0[-1] + h)
+                s0.append(s + v * h + a_start * h * h / 2 + jerk * h**3 / 6)
+                v0.append(v + a_start * h + jerk * h * h / 2)
         object.__setattr__(self, "_t0", np.array(t0))
-        object.__setattr__(self, "_v0", np.array(v0))
         object.__setattr__(self, "_s0", np.array(s0))
+        object.__setattr__(self, "_v0", np.array(v0))
+        object.__setattr__(self, "_a0", np.array(a0))
+        object.__setattr__(self, "_j", np.array(jk))
         object.__setattr__(self, "duration", t0[-1])
         object.__setattr__(self, "distance", s0[-1])
         object.__setattr__(self, "v_end", v0[-1])
 
     def evaluate(self, t: ArrayLike) -> tuple[F64, F64, F64, F64]:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        T = np.asarray(self.durations)
-        A = np.asarray(self.peaks)
-        k = np.clip(np.searchsorted(self._t0, t, side="right") - 1, 0, len(T) - 1)
-        Tk = T[k]
-        Ak = A[k]
+        k = np.searchsorted(self._t0, t, side="right") - 1
+        np.clip(k, 0, self._j.size - 1, out=k)
         u = t - self._t0[k]
-        h = Tk / 2
-        safe = np.where(Tk > 0, Tk, 1.0)
-        jk = 2 * Ak / safe  # jerk magnitude on each half
-        first = u <= h
-        # first half: a = j u; second half: a = A − j (u − h)
-        a = np.where(first, jk * u, Ak - jk * (u - h))
-        j = np.where(first, jk, -jk)
-        v_first = self._v0[k] + jk * u * u / 2
-        s_first = self._s0[k] + self._v0[k] * u + jk * u**3 / 6
-        w = u - h
-        vh = self._v0[k] + jk * h * h / 2
-        sh = self._s0[k] + self._v0[k] * h + jk * h**3 / 6
-        v_second = vh + Ak * w - jk * w * w / 2
-        s_second = sh + vh * w + Ak * w * w / 2 - jk * w**3 / 6
-        v = np.where(first, v_first, v_second)
-        s = np.where(first, s_first, s_second)
-        zero = Tk <= 0
-        return s, v, np.where(zero, 0.0, a), np.where(zero, 0.0, j)
+        a0, j = self._a0[k], self._j[k]
+        a = a0 + j * u
+        v = self._v0[k] + u * (a0 + 0.5 * j * u)
+        s = self._s0[k] + u * (self._v0[k] + u * (0.5 * a0 + j * u / 6))
+        return s, v, a, j
 
 
 def AdaptiveLaw(  # noqa: N802 - a constructor, named like the class it builds
