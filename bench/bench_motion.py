@@ -155,6 +155,31 @@ def main() -> int:
                 dynamics=d,
             )
             tau_e = np.abs(ell.samples.tau).max()
+            # The physical bound: the smallest peak torque any time law on the clothoid path
+            # reaches in the ellipse's time = the torque limit at which the time-optimal law
+            # (torque-limited, acceleration and jerk bounds out of the way) just takes it.
+            lo, hi = 10.0, tau_e
+            for _ in range(16):
+                m = 0.5 * (lo + hi)
+                mv = plan_move(
+                    c,
+                    PICK,
+                    PLACE,
+                    MoveOptions(
+                        law=Law.TIME_OPTIMAL,
+                        rise=rise,
+                        a_max=2000.0,
+                        j_max=1e6,
+                        torque_limit=m,
+                        check_limits=False,
+                    ),
+                    dynamics=d,
+                )
+                lo, hi = (m, hi) if mv.duration > ell.duration else (lo, m)
+            eq_rows.append(
+                [label, fv_label, "bound: torque-minimal", 2 * ell.duration, tau_e, hi,
+                 100 * (1 - hi / tau_e), float("nan")]
+            )  # fmt: skip
             for law in (Law.ADAPTIVE, Law.TIME_OPTIMAL):
                 # scale the law's acceleration bound until it takes the ellipse's time
                 lo, hi = 10.0, 3000.0
@@ -196,10 +221,13 @@ def main() -> int:
         eq_rows,
         thesis_reduction_percent=55,
     )
-    red = next(
-        r[6]
-        for r in eq_rows
-        if r[0].startswith("Adept") and r[1] == "f_v 0.0204" and r[2] == "adaptive"
+    red, red_bound = (
+        next(
+            r[6]
+            for r in eq_rows
+            if r[0].startswith("Adept") and r[1] == "f_v 0.0204" and r[2] == which
+        )
+        for which in ("adaptive", "bound: torque-minimal")
     )
 
     verdict = [
@@ -234,6 +262,14 @@ def main() -> int:
             "thesis Fig. 4.8",
             ">= 50",
             "PASS" if red >= 50 else "FAIL",
+        ],
+        [
+            "best possible reduction % (any law, bound)",
+            red_bound,
+            55,
+            "thesis Fig. 4.8",
+            ">= 50",
+            "reachable" if red_bound >= 50 else "target above the bound",
         ],
         [
             "adaptive planning ms (median)",

@@ -69,11 +69,14 @@ class PathConstraints:
     rows_B: F64
     rows_F: F64
     rows_C: F64
-    rows_lim: F64  # (m,)
+    rows_lim: F64  # (n, m): each row's limit at each node (lowered locally when needed)
     v_cap: F64  # joint-speed and Cartesian velocity limit curve
     a_max: float
     j_max: float
     q_speed_per_v: F64  # max_i |q'_i| / q̇_max: joint-speed use per unit path speed
+    # the model behind the rows, for exact checks between nodes (``ratios``)
+    dyn: Dynamics | None = None
+    payload: Payload | None = None
 
     @classmethod
     def build(
@@ -116,7 +119,7 @@ class PathConstraints:
         rows_B = np.hstack([B, q2])
         rows_F = np.hstack([p.f_v * q1, np.zeros_like(q1)])
         rows_C = np.hstack([C, np.zeros_like(q1)])
-        lim = np.array([tau] * 4 + [qdd] * 4)
+        lim = np.tile(np.array([tau] * 4 + [qdd] * 4), (s.size, 1))
         with np.errstate(divide="ignore"):
             v_joint = np.min(qd / np.abs(q1), axis=1)
         alpha = np.einsum("nc,nc->n", e.dp, e.dp)
@@ -142,6 +145,8 @@ class PathConstraints:
             limits.a_max,
             limits.j_max,
             np.max(np.abs(q1), axis=1) / qd,
+            dyn,
+            payload,
         )
         return out.with_torque_cap()
 
@@ -187,11 +192,13 @@ class PathConstraints:
             self.rows_B[r],
             self.rows_F[r],
             self.rows_C[r],
-            self.rows_lim,
+            self.rows_lim[r],
             self.v_cap[r],
             self.a_max,
             self.j_max,
             self.q_speed_per_v[r],
+            self.dyn,
+            self.payload,
         )
 
     def max_accel_pass(self, cap: F64) -> F64:
@@ -223,7 +230,7 @@ class PathConstraints:
                     float(self.rows_B[k, r]),
                     float(self.rows_F[k, r]),
                     float(self.rows_C[k, r]),
-                    float(self.rows_lim[r]),
+                    float(self.rows_lim[k, r]),
                 )
                 for r in np.flatnonzero(live[k])
             ]
@@ -249,7 +256,9 @@ class PathConstraints:
         for k in range(n - 1):
             a = hi(k, vk)
             vn2 = vk * vk + h2[k] * a
-            a_far = hi(k + 1, math.sqrt(vn2) if vn2 > 0.0 else 0.0)
+            # the predicted speed, never above the cap (beyond it the limits may have no
+            # admissible s̈ at all, and their "bound" would stop the motion)
+            a_far = hi(k + 1, min(math.sqrt(vn2), capl[k + 1]) if vn2 > 0.0 else 0.0)
             if a_far < a:
                 vn2 = vk * vk + h2[k] * a_far
             vk = math.sqrt(vn2) if vn2 > 0.0 else 0.0
@@ -275,7 +284,9 @@ class PathConstraints:
         """Each constraint's use at samples (s, v, a, j) as a fraction of its limit (1 = at it).
 
         The Cartesian acceleration uses the exact path derivatives at s (curvature peaks fall
-        between grid nodes); joint and torque coefficients, smooth in s, are interpolated.
+        between grid nodes); torques and joint accelerations come from the same IGM, joint
+        motion and dynamic model as the resolved trajectory (interpolated from the node rows
+        when the constraints carry no model); the joint-speed use is interpolated.
         """
 
         def interp(arr: F64) -> F64:
@@ -286,9 +297,23 @@ class PathConstraints:
         e = path.evaluate(s)
         v2 = v * v
         acc = e.dp * a[:, None] + e.ddp * v2[:, None]
-        rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
-        rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
-        rows = np.abs(rows) / self.rows_lim
+        if self.dyn is None:
+            rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
+            rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
+        else:
+            # exact: the same IGM, joint motion and dynamic model as the resolved trajectory
+            X = np.column_stack([e.p, e.theta])
+            X1 = np.column_stack([e.dp, e.dtheta])
+            Xd = X1 * v[:, None]
+            Xdd = X1 * a[:, None] + np.column_stack([e.ddp, e.ddtheta]) * v2[:, None]
+            kin = self.dyn.kin
+            q = kin.joints_from_pose(X, check_limits=False)
+            qd, qdd, Jx, jq = kin.joint_motion(X, q, Xd, Xdd)
+            tau = self.dyn.torques(
+                X, Xd, Xdd, q, qd, qdd, payload=self.payload, jacobians=(Jx, jq)
+            )
+            rows = np.hstack([tau, qdd])
+        rows = np.abs(rows) / interp(self.rows_lim)
         return {
             "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
             "torque": rows[:, :4].max(axis=1),
@@ -298,17 +323,21 @@ class PathConstraints:
         }
 
     def use_profile(self, law: TimeLaw, path: CompositePath) -> tuple[F64, F64]:
-        """(s, largest constraint use) at every break and mid-piece of ``law``.
+        """(s, largest constraint use) at every break and mid-piece of ``law``."""
+        s, ratios = self.use_by_constraint(law, path)
+        return s, np.max(np.stack(list(ratios.values())), axis=0)
 
-        Laws without breaks (``t``) are checked at 4000 evenly spaced times.
+    def use_by_constraint(self, law: TimeLaw, path: CompositePath) -> tuple[F64, dict[str, F64]]:
+        """(s, each constraint's use as in ``ratios``) at every break and mid-piece of ``law``.
+
+        Laws without breaks (``t``) are checked every 0.2 ms (at least 600 times).
         """
         if isinstance(law, CubicLaw):
             t = np.concatenate([law.t, 0.5 * (law.t[1:] + law.t[:-1])]) - law.t[0]
         else:
-            t = np.linspace(0.0, law.duration, 4001)
+            t = np.linspace(0.0, law.duration, max(601, math.ceil(law.duration / 2e-4) + 1))
         s, v, a, j = law.evaluate(t)
-        use = np.max(np.stack(list(self.ratios(s, v, a, j, path).values())), axis=0)
-        return s, use
+        return s, self.ratios(s, v, a, j, path)
 
     def with_torque_cap(self) -> PathConstraints:
         """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
@@ -325,7 +354,8 @@ class PathConstraints:
                 f"time-optimal law: infeasible at rest at s = {self.s[k]:.4f} m (gravity "
                 "torque beyond the limit?)"
             )
-        for _ in range(40):
+        # v_cap ≤ √(a_max S) (a few m/s): 2⁻²² of it is well below 1e-5 m/s
+        for _ in range(22):
             mid = 0.5 * (lo_v + hi_v)
             l, h = self.accel_bounds(mid)
             feas = l <= h
@@ -449,6 +479,18 @@ def _pulse_candidate(path: CompositePath, pc: PathConstraints) -> TimeLaw | None
         return None
 
 
+def _local_factor(s: F64, s_chk: F64, ratio: F64, power: float, reach: int) -> F64:
+    """Per-node factor ≤ 1 (n,) that brings uses ``ratio`` > 1 at ``s_chk`` back under 1.
+
+    0.995 / ratio**power at the node of each violation, spread ``reach`` nodes each side.
+    """
+    need = np.ones(s.size)
+    bad = ratio > 1.0
+    idx = np.clip(np.searchsorted(s, s_chk[bad]), 0, s.size - 1)
+    np.minimum.at(need, idx, 0.995 / ratio[bad] ** power)
+    return minimum_filter1d(need, size=2 * reach + 1, mode="nearest")
+
+
 def _solve_at(
     pc0: PathConstraints,
     path: CompositePath,
@@ -459,7 +501,6 @@ def _solve_at(
 ) -> CubicLaw:
     """The profile with accelerations scaled by ``fraction``, box-filtered for ``j_max``."""
     s = pc0.s
-    n = s.size
     S = float(s[-1])
     steps = np.diff(s)
     pc = pc0.derated(fraction)
@@ -479,20 +520,31 @@ def _solve_at(
         acc = (v[1:] ** 2 - v[:-1] ** 2) / (2 * steps)  # constant on each interval
         tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
         law = _box_filtered(tk, s, v, acc, T_j)
-        s_chk, ratio = pc0.use_profile(law, path)
-        worst = float(ratio.max())
+        s_chk, ratios = pc0.use_by_constraint(law, path)
+        worst = max(float(r.max()) for r in ratios.values())
         if worst <= 1.0:
             return law
-        # The filter carried speed from one place into a tighter one: lower the speed cap where
-        # a limit was exceeded, over the distance the filter mixes (v T_j each side). Loads grow
-        # about as v², hence the square root.
-        need = np.ones(n)
-        bad = ratio > 1.0
-        idx = np.clip(np.searchsorted(s, s_chk[bad]), 0, n - 1)
-        np.minimum.at(need, idx, 0.995 / np.sqrt(ratio[bad]))
+        # The filter carried speed or acceleration from one place into a tighter one. Fix it
+        # where it happened, over the distance the filter mixes (v T_j each side):
         reach = math.ceil(float(v.max()) * T_j / ds) + 1
-        need = minimum_filter1d(need, size=2 * reach + 1, mode="nearest")
-        cap = np.minimum(cap, np.where(need < 1.0, v * need, cap))
+        # - torque / joint-acceleration rows (loads linear in s̈): lower those rows' limits
+        #   there, which lowers s̈ and, where a row then bounds the speed, the speed cap;
+        lim = pc.rows_lim
+        for name, cols in (("torque", slice(0, 4)), ("joint acceleration", slice(4, 8))):
+            if ratios[name].max() > 1.0:
+                lim = lim.copy()
+                lim[:, cols] *= _local_factor(s, s_chk, ratios[name], 1.0, reach)[:, None]
+        if lim is not pc.rows_lim:
+            pc = replace(pc, rows_lim=lim).with_torque_cap()
+            cap = np.minimum(cap, pc.v_cap)
+        # - Cartesian acceleration, joint speed, jerk: lower the speed cap (loads ~ v², hence
+        #   the square root).
+        other = np.maximum.reduce(
+            [ratios[k] for k in ("cartesian acceleration", "joint speed", "path jerk")]
+        )
+        if other.max() > 1.0:
+            need = _local_factor(s, s_chk, other, 0.5, reach)
+            cap = np.minimum(cap, np.where(need < 1.0, v * need, cap))
     raise PlanningError(
         f"time-optimal law: limits still exceeded by {100 * (worst - 1):.2f} % after "
         f"{max_rounds} rounds of lowering the speed cap"

@@ -131,3 +131,29 @@ def test_time_optimal_rejects_zero_length(config, dyn) -> None:
     path = cycle_path([0.1, 0, -0.6], [0.1, 0, -0.6])
     with pytest.raises(PlanningError, match="zero-length"):
         time_optimal_law(path, config, kin=dyn.kin, dyn=dyn)
+
+
+def test_time_optimal_torque_limit_costs_only_what_it_binds(config, dyn) -> None:
+    """A slack torque limit changes nothing; a binding one is met at a proportionate cost.
+
+    (Regression: the forward pass once evaluated the torque rows above the speed cap, where they
+    admit no acceleration, and stopped the motion: a limit 3 % above the peak cost 30 %.)
+    """
+    from par4_planner.trajectory import PathTrajectory
+
+    path = cycle_path(ADEPT[0][:3], ADEPT[1][:3], rise=0.0, corner=0.025)
+
+    def solve(torque):
+        law = time_optimal_law(path, config, ToppLimits(147.0, 1e6, torque=torque), dyn=dyn)
+        tau = PathTrajectory(path, law, dyn).sample(2e-4).tau
+        return law.duration, float(np.abs(tau).max())
+
+    t_free, peak = solve(None)
+    t_slack, _ = solve(1.03 * peak)
+    assert t_slack <= 1.005 * t_free
+    durations = [t_free]
+    for frac in (0.95, 0.85, 0.75):
+        t, p = solve(frac * peak)
+        assert p <= frac * peak * 1.01  # met (1 % for the rows' interpolation between nodes)
+        assert durations[-1] - 1e-4 <= t <= t_free / math.sqrt(frac) * 1.05  # ~ √(1/τ) at most
+        durations.append(t)
