@@ -1,8 +1,8 @@
 """The driver's control loop core (ROS-free): modes, goals, splicing, stop/home, watchdog.
 
-``Controller.step(now)`` is called once per period by the driver node's loop thread: read the
-hardware → watchdog → sample the active motion → write. Goals, cancel, stop and home come from
-other threads (the node's service and action callbacks); one lock serialises them with ``step``.
+``Controller.step(now)`` is called once per period by the control loop (``loop_process.py``, in
+its own process): read the hardware → watchdog → sample the active motion → write. Goals,
+cancel, stop and home may come from other threads; one lock serialises them with ``step``.
 
 Modes: DISABLED (powered off / not enabled: commands refused) → IDLE (holding) ⇄ EXECUTING
 (following a goal) → STOPPING (controlled Ruckig stop) → IDLE, and FAULT (hardware error or
@@ -31,7 +31,7 @@ from .execution import (
 )
 from .hardware.interface import HardwareInterface, JointCommand, ReturnType
 
-__all__ = ["Controller", "ControllerParams", "Goal", "GoalStatus", "Mode"]
+__all__ = ["Controller", "ControllerParams", "Goal", "GoalStatus", "Mode", "execution_limits"]
 
 F64 = NDArray[np.float64]
 
@@ -108,6 +108,17 @@ class _TimedMove:
         return q, qd, qdd, np.zeros(4)
 
 
+def execution_limits(config: RobotConfig) -> ExecutionLimits:
+    """The joint limits goals are checked against: joint limits, speed capped by the drives."""
+    jl = config.joint_limits
+    return ExecutionLimits(
+        jl.position_min,
+        jl.position_max,
+        min(jl.velocity_max, config.drives.speed_max),
+        jl.acceleration_max,
+    )
+
+
 class Controller:
     """Executes goals on a hardware plugin; see the module docstring."""
 
@@ -121,13 +132,7 @@ class Controller:
         self.hw = hardware
         self.params = params
         self.dyn = Dynamics(config)
-        jl = config.joint_limits
-        self.limits = ExecutionLimits(
-            jl.position_min,
-            jl.position_max,
-            min(jl.velocity_max, config.drives.speed_max),
-            jl.acceleration_max,
-        )
+        self.limits = execution_limits(config)
         self.lock = threading.RLock()
         self.mode = Mode.DISABLED
         self.reason = ""

@@ -10,7 +10,6 @@ import pytest
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Vector3
-from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
@@ -18,6 +17,7 @@ from rosutil import wait_until
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from par4_driver.ros_compat import ActionClient
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TrackedObject, TrackedObjectArray
 from par4_msgs.srv import RequestPick

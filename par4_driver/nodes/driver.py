@@ -9,17 +9,13 @@ activate it (lifecycle services, or ``auto_start: true``). Interfaces:
 - services ``enable`` (also clears a fault), ``stop`` (controlled Ruckig stop), ``home``
   (std_srvs/Trigger).
 
-The node only translates; the loop logic lives in ``par4_driver.control.Controller``.
+The node only translates. Configure starts the control loop process (``loop_process.py``: the
+hardware plugin and ``par4_driver.control.Controller``, away from rclpy's interpreter lock);
+cleanup and shutdown stop the robot and end it.
 """
 
 from __future__ import annotations
 
-import contextlib
-import gc
-import os
-import queue
-import sys
-import threading
 import time
 from pathlib import Path
 
@@ -39,7 +35,7 @@ from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TimedOutput
 
 from ..config import default_config_path, load_robot_config
-from ..control import Controller, ControllerParams, Goal, GoalStatus, Mode
+from ..control import ControllerParams, GoalStatus, execution_limits
 from ..conversions import (
     duration_to_seconds,
     plan_from_msg,
@@ -49,47 +45,15 @@ from ..conversions import (
 )
 from ..errors import Par4Error
 from ..execution import JOINT_NAMES, GoalRejected, ResultCode
+from ..hardware.interface import load_plugin
+from ..kinematics import Kinematics
+from ..loop_process import GoalProxy, LoopClient, LoopSpec
 
 __all__ = ["DriverNode", "main"]
 
 
-class LoopStats:
-    """Control-loop period statistics over a sliding window (for diagnostics and the bench)."""
-
-    def __init__(self, period: float, window: int = 2000) -> None:
-        self.period = period
-        self.samples = np.zeros(window)
-        self.n = 0
-        self.overruns = 0
-        self.last: float | None = None
-
-    def tick(self, now: float) -> float:
-        dt = 0.0 if self.last is None else now - self.last
-        if self.last is not None:
-            self.samples[self.n % self.samples.size] = dt
-            self.n += 1
-            if dt > 1.5 * self.period:
-                self.overruns += 1
-        self.last = now
-        return dt
-
-    def summary(self) -> dict[str, float]:
-        s = self.samples[: min(self.n, self.samples.size)]
-        if s.size == 0:
-            return {}
-        p50, p99 = np.percentile(s, [50, 99])
-        return {
-            "period_p50_ms": float(p50 * 1e3),
-            "period_p99_ms": float(p99 * 1e3),
-            "period_max_ms": float(s.max() * 1e3),
-            "period_error_p99_ms": float(np.percentile(np.abs(s - self.period), 99) * 1e3),
-            "overruns": float(self.overruns),
-            "cycles": float(self.n),
-        }
-
-
 class DriverNode(LifecycleNode):
-    """Thin lifecycle adapter around ``Controller`` (see the module docstring)."""
+    """Thin lifecycle adapter around the control loop process (see the module docstring)."""
 
     def __init__(self) -> None:
         super().__init__("par4_driver", automatically_declare_parameters_from_overrides=True)
@@ -112,11 +76,8 @@ class DriverNode(LifecycleNode):
         for name, value in defaults.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)
-        self.controller: Controller | None = None
-        self._loop: threading.Thread | None = None
-        self._running = threading.Event()
+        self.loop: LoopClient | None = None
         self._group = ReentrantCallbackGroup()
-        self.stats: LoopStats | None = None
         if self.get_parameter("auto_start").value:
             self._auto = self.create_timer(0.05, self._auto_start)
 
@@ -131,8 +92,6 @@ class DriverNode(LifecycleNode):
     # ---- lifecycle ---------------------------------------------------------------------------
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        from ..hardware.interface import load_plugin
-
         try:
             path = self._param("robot_config") or str(default_config_path())
             self.config = load_robot_config(Path(path))
@@ -141,8 +100,8 @@ class DriverNode(LifecycleNode):
                 raise Par4Error(f"joint_names {names}: need 4 distinct names")
             self.joint_names = names
             plugin_name = self._param("hardware.plugin")
-            self.hw = load_plugin(plugin_name)
-            for key, value in self.hw.parameter_defaults().items():
+            plugin = load_plugin(plugin_name)  # fails here, naming the installed plugins
+            for key, value in plugin.parameter_defaults().items():
                 if not self.has_parameter(f"hardware.{key}"):
                     self.declare_parameter(f"hardware.{key}", value)
             hw_params = {
@@ -150,34 +109,45 @@ class DriverNode(LifecycleNode):
                 for k, p in self.get_parameters_by_prefix("").items()
                 if k.startswith("hardware.") and k != "hardware.plugin"
             }
-            self.hw.configure(self.config, hw_params)
             rate = float(self._param("update_rate"))
             if not 10.0 <= rate <= 5000.0:
                 raise Par4Error(f"update_rate {rate} Hz: must be in [10, 5000]")
+            js_rate = float(self._param("joint_states_rate"))
+            if not 1.0 <= js_rate <= rate:
+                raise Par4Error(f"joint_states_rate {js_rate} Hz: must be in [1, update_rate]")
             kwargs = {
                 f: self._param(f)
                 for f in ControllerParams.__dataclass_fields__
                 if f not in ("period", "outputs")
             }
-            params = ControllerParams(
+            self.params = ControllerParams(
                 period=1.0 / rate, outputs=tuple(self._param("outputs")), **kwargs
             )
-            self.controller = Controller(self.config, self.hw, params)
-            self.home_joints = self.controller.dyn.kin.joints_from_pose(
-                np.array(
-                    [
-                        *self._param("home_pose")[:3],
-                        self.controller.dyn.kin.plate_angle(self._param("home_pose")[3]),
-                    ]
-                )
+            self.limits = execution_limits(self.config)
+            kin = Kinematics(self.config)
+            home = self._param("home_pose")
+            self.home_joints = kin.joints_from_pose(
+                np.array([*home[:3], kin.plate_angle(home[3])])
             )
+            spec = LoopSpec(
+                robot_config=path,
+                plugin=plugin_name,
+                hw_params=hw_params,
+                params=self.params,
+                js_period=1.0 / js_rate,
+                max_period=float(self._param("max_period")),
+                max_overruns_per_s=int(self._param("max_overruns_per_s")),
+                realtime_priority=int(self._param("realtime_priority")),
+            )
+            self._create_interfaces()
+            self.loop = LoopClient(spec, self._on_loop_event)
         except Exception as err:
             self.get_logger().error(f"configure failed: {err}")
             return TransitionCallbackReturn.FAILURE
-        self._create_interfaces()
         self.get_logger().info(
             f"configured: robot '{self.config.name}', hardware '{plugin_name}' "
-            f"({self.hw.status()}), {rate:.0f} Hz"
+            f"({self.loop.info['hardware']}), {rate:.0f} Hz in control loop process "
+            f"{self.loop.process.pid}"
         )
         return TransitionCallbackReturn.SUCCESS
 
@@ -191,8 +161,6 @@ class DriverNode(LifecycleNode):
         """
         if hasattr(self, "action"):
             return
-        # deep history: a reliable writer whose history fills with unacknowledged samples blocks
-        # in write() (holding the GIL), which would stall the control loop
         self.pub_js = self.create_publisher(JointState, "joint_states", 200)
         self.pub_out = self.create_publisher(TimedOutput, "digital_outputs", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -218,33 +186,23 @@ class DriverNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.hw.activate()
-        except Exception as err:
+            msg = self.loop.call("activate")
+        except Par4Error as err:
             self.get_logger().error(f"activate failed: hardware: {err}")
             return TransitionCallbackReturn.FAILURE
-        self._running.set()
-        self._outbox: queue.Queue = queue.Queue(maxsize=1000)
-        self._loop = threading.Thread(target=self._run_loop, name="par4_control", daemon=True)
-        self._pub_thread = threading.Thread(
-            target=self._run_publisher, name="par4_publish", daemon=True
-        )
-        self._loop.start()
-        self._pub_thread.start()
-        deadline = time.monotonic() + 2.0
-        while self.controller.measured is None and time.monotonic() < deadline:
-            time.sleep(0.002)
-        msg = self.controller.enable(time.monotonic())
         self.get_logger().info(f"active: control loop running{'; ' + msg if msg else ''} (ready)")
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._shutdown_loop()
-        self.hw.deactivate()
+        try:
+            self.loop.call("deactivate")
+        except Par4Error as err:
+            self.get_logger().error(f"deactivate: {err}")
+            return TransitionCallbackReturn.FAILURE
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._shutdown_loop()
-        self.controller = None  # the interfaces stay (see _create_interfaces) and say so
+        self._shutdown_loop()  # the interfaces stay (see _create_interfaces) and say so
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -252,120 +210,43 @@ class DriverNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _shutdown_loop(self) -> None:
-        if self.controller is not None and self._running.is_set():
-            self.controller.stop(time.monotonic(), "driver deactivated")
-            t_end = time.monotonic() + 1.0
-            while self.controller.mode is Mode.STOPPING and time.monotonic() < t_end:
-                time.sleep(0.005)
-            self.controller.disable()
-        self._running.clear()
-        if self._loop is not None:
-            self._loop.join(2.0)
-            self._pub_thread.join(2.0)
-            self._loop = None
+        """Controlled stop, then end the loop process (idempotent)."""
+        loop, self.loop = self.loop, None
+        if loop is not None:
+            loop.close()
 
-    # ---- control loop thread -----------------------------------------------------------------
+    # ---- events from the loop process --------------------------------------------------------
 
-    def _realtime_priority(self) -> str:
-        """Ask for SCHED_FIFO for the loop thread (works as root or with CAP_SYS_NICE)."""
-        prio = int(self._param("realtime_priority"))
-        if prio <= 0:
-            return "normal scheduling (realtime_priority = 0)"
-        try:
-            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, os.sched_param(prio))
-        except (PermissionError, OSError) as err:
-            return f"normal scheduling (SCHED_FIFO {prio} refused: {err.strerror})"
-        return f"SCHED_FIFO priority {prio}"
-
-    def _run_loop(self) -> None:
-        self.get_logger().info(f"control loop: {self._realtime_priority()}")
-        ctl = self.controller
-        period = ctl.params.period
-        js_every = max(1, round(float(self._param("joint_states_rate")) ** -1 / period))
-        max_period = float(self._param("max_period"))
-        max_overruns = int(self._param("max_overruns_per_s"))
-        self.stats = stats = LoopStats(period)
-        recent: list[float] = []
-        n_events = 0
-        k = 0
-        next_t = time.monotonic()
-        while self._running.is_set():
-            next_t += period
-            # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
-            remaining = next_t - time.monotonic()
-            if remaining > 2.5e-4:
-                time.sleep(remaining - 2e-4)
-            while time.monotonic() < next_t:  # spin the last 0.2 ms, keeping the GIL
-                pass
-            now = time.monotonic()
-            dt = stats.tick(now)
-            if now - next_t > period:  # fell behind by a whole period: resynchronise
-                next_t = now
-            if dt > 1.5 * period:
-                recent.append(now)
-                recent = [t for t in recent if now - t < 1.0]
-            if dt > max_period or (dt > 1.5 * period and len(recent) > max_overruns):
-                ctl.stop(
-                    now,
-                    f"watchdog: control loop missed its deadline (period "
-                    f"{dt * 1e3:.1f} ms, {len(recent)} overruns in 1 s)",
-                )
-            ctl.step(now)
-            k += 1
-            if k % js_every == 0 and ctl.measured is not None:
-                # hand over, never publish here: a DDS write can block (reliable QoS with a
-                # slow subscriber) and the loop must not wait for anybody
-                ros_ns = self.get_clock().now().nanoseconds - round((time.monotonic() - now) * 1e9)
-                self._handover(("js", ros_ns, tuple(a.copy() for a in ctl.measured)))
-            if len(ctl.output_events) > n_events:
-                self._handover(("out", ctl.output_events[n_events:]))
-                n_events = len(ctl.output_events)
-
-    def _handover(self, item: tuple) -> None:
-        # the publisher is stuck: losing a sample beats blocking the loop
-        with contextlib.suppress(queue.Full):
-            self._outbox.put_nowait(item)
-
-    def _run_publisher(self) -> None:
-        """Publish what the loop handed over; drops stale joint states when behind."""
-        while self._running.is_set() or not self._outbox.empty():
-            try:
-                item = self._outbox.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            if item[0] == "js":
-                while not self._outbox.empty():  # keep only the newest joint state
-                    nxt = self._outbox.get_nowait()
-                    if nxt[0] != "js":
-                        self._publish_outputs(nxt[1])
-                        continue
-                    item = nxt
-                self._publish_joint_states(item[1], item[2])
-            else:
-                self._publish_outputs(item[1])
-
-    def _publish_joint_states(self, ros_ns: int, meas) -> None:
-        msg = JointState()
-        msg.header.stamp = Time(nanoseconds=ros_ns).to_msg()  # when the hardware was read
-        msg.name = self.joint_names
-        msg.position, msg.velocity, msg.effort = ([float(v) for v in a] for a in meas)
-        self.pub_js.publish(msg)
-
-    def _publish_outputs(self, events) -> None:
-        goal = self.controller.goal
-        for t_mono, name, value in events:
-            msg = TimedOutput(name=name, value=value)
-            start = goal.plan.start if goal is not None else t_mono
-            msg.time_from_start = seconds_to_duration(max(t_mono - start, 0.0))
-            self.pub_out.publish(msg)
+    def _on_loop_event(self, item: tuple) -> None:
+        if not self.context.ok():  # shutting down (Ctrl-C): the loop is stopping the robot
+            return
+        kind = item[0]
+        if kind == "js":
+            _, stamp_ns, q, qd, effort = item
+            msg = JointState()
+            msg.header.stamp = Time(nanoseconds=stamp_ns).to_msg()  # when the hardware was read
+            msg.name = self.joint_names
+            msg.position, msg.velocity, msg.effort = q, qd, effort
+            self.pub_js.publish(msg)
+        elif kind == "out":
+            _, name, value, tfs = item
+            self.pub_out.publish(
+                TimedOutput(name=name, value=value, time_from_start=seconds_to_duration(tfs))
+            )
+        elif kind == "log":
+            getattr(self.get_logger(), item[1])(item[2])
+        elif kind == "exit":
+            self.get_logger().error(
+                f"control loop process exited unexpectedly (code {item[1]}): the robot is not "
+                "controlled; cleanup and configure the driver again"
+            )
 
     # ---- goals -------------------------------------------------------------------------------
 
     def _plan(self, traj: JointTrajectory, outputs=(), request=None):
-        ctl = self.controller
-        if ctl is None:
+        if self.loop is None:
             raise GoalRejected(ResultCode.NOT_ACTIVE, "driver is not configured")
-        plan = plan_from_msg(traj, ctl.limits, outputs=outputs, known_outputs=ctl.params.outputs)
+        plan = plan_from_msg(traj, self.limits, outputs=outputs, known_outputs=self.params.outputs)
         now_mono = time.monotonic()
         stamp = time_to_seconds(traj.header.stamp)
         if stamp > 0.0:
@@ -373,7 +254,7 @@ class DriverNode(LifecycleNode):
             plan.start = stamp - self._ros_minus_monotonic()
         else:
             plan.start, plan.start_now = now_mono, True
-        p = ctl.params
+        p = self.params
         if request is not None:
             for attr, default in (
                 ("path_tolerance", p.path_tolerance),
@@ -401,10 +282,21 @@ class DriverNode(LifecycleNode):
             best = min(best, (m2 - m1, r - 0.5 * (m1 + m2)))
         return best[1]
 
+    def _submit(self, plan, now: float) -> GoalProxy:
+        loop = self.loop
+        if loop is None:
+            raise GoalRejected(ResultCode.NOT_ACTIVE, "driver is not configured")
+        try:
+            return loop.submit(plan, now)
+        except GoalRejected:
+            raise
+        except Par4Error as err:
+            raise GoalRejected(ResultCode.HARDWARE_ERROR, str(err)) from err
+
     def _on_topic(self, msg: JointTrajectory) -> None:
         try:
             plan, now = self._plan(msg)
-            self.controller.submit(plan, now)
+            self._submit(plan, now)
         except GoalRejected as err:
             self.get_logger().warning(f"joint_trajectory rejected ({err.code.name}): {err}")
 
@@ -413,7 +305,7 @@ class DriverNode(LifecycleNode):
         result = ExecuteTrajectory.Result()
         try:
             plan, now = self._plan(req.trajectory, req.outputs, req)
-            goal = self.controller.submit(plan, now)
+            goal = self._submit(plan, now)
         except GoalRejected as err:
             self.get_logger().warning(f"goal rejected ({err.code.name}): {err}")
             result.error_code, result.error_string = int(err.code), str(err)
@@ -421,15 +313,23 @@ class DriverNode(LifecycleNode):
             return result
         fb = ExecuteTrajectory.Feedback()
         fb.joint_names = list(JOINT_NAMES)
+        cancel_sent = False
         while not goal.done.wait(0.02):
-            if handle.is_cancel_requested:
-                self.controller.cancel(goal, time.monotonic())
-            if goal.desired is not None and goal.actual is not None:
+            if handle.is_cancel_requested and not cancel_sent and self.loop is not None:
+                try:
+                    self.loop.cancel(goal)
+                    cancel_sent = True
+                except Par4Error as err:
+                    self.get_logger().error(f"cancel failed: {err}")
+            desired, actual = goal.desired, goal.actual
+            if desired is not None and actual is not None:
                 fb.header.stamp = self.get_clock().now().to_msg()
-                fb.desired = point_msg(*goal.desired)
-                fb.actual = point_msg(goal.actual[0], goal.actual[1], effort=goal.actual[2])
+                fb.desired = point_msg(*(np.asarray(a) for a in desired))
+                fb.actual = point_msg(
+                    np.asarray(actual[0]), np.asarray(actual[1]), effort=np.asarray(actual[2])
+                )
                 fb.error = point_msg(
-                    goal.desired[0] - goal.actual[0], goal.desired[1] - goal.actual[1]
+                    np.subtract(desired[0], actual[0]), np.subtract(desired[1], actual[1])
                 )
                 fb.progress = goal.progress
                 handle.publish_feedback(fb)
@@ -440,7 +340,7 @@ class DriverNode(LifecycleNode):
         return result
 
     @staticmethod
-    def _finish(handle, goal: Goal) -> None:
+    def _finish(handle, goal: GoalProxy) -> None:
         if goal.status is GoalStatus.SUCCEEDED:
             handle.succeed()
         elif goal.status is GoalStatus.CANCELED and handle.is_cancel_requested:
@@ -457,85 +357,81 @@ class DriverNode(LifecycleNode):
             for p in params
             if p.name.startswith("hardware.") and p.name != "hardware.plugin"
         }
-        if changes and self.controller is not None:
-            inject = getattr(self.hw, "inject", None)
-            if inject is None:
-                return SetParametersResult(
-                    successful=False, reason="this hardware plugin takes no run-time parameters"
-                )
+        if changes and self.loop is not None:
             try:
-                with self.controller.lock:
-                    inject(**changes)
-            except Exception as err:
+                self.loop.call("inject", changes)
+            except Par4Error as err:
                 return SetParametersResult(successful=False, reason=str(err))
             self.get_logger().warning(f"hardware parameters changed at run time: {changes}")
         return SetParametersResult(successful=True)
 
     # ---- services ----------------------------------------------------------------------------
 
-    def _not_configured(self, res: Trigger.Response) -> bool:
-        if self.controller is None:
+    def _service(self, res: Trigger.Response, *req) -> object | None:
+        """Run a loop command for a Trigger service; None (and ``res`` filled) when it failed."""
+        if self.loop is None:
             res.success, res.message = False, "driver is not configured (lifecycle: unconfigured)"
-            return True
-        return False
+            return None
+        try:
+            return self.loop.call(*req)
+        except Par4Error as err:
+            res.success, res.message = False, str(err)
+            return None
 
     def _on_enable(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        if self._not_configured(res):
-            return res
-        now = time.monotonic()
-        msg = self.controller.reset(now) or self.controller.enable(now)
-        res.success, res.message = not msg, msg or f"enabled ({self.controller.mode.value})"
+        out = self._service(res, "enable")
+        if out is not None:
+            msg, mode = out
+            res.success, res.message = not msg, msg or f"enabled ({mode})"
         return res
 
     def _on_stop(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        if self._not_configured(res):
-            return res
-        self.controller.stop(time.monotonic(), "stop service")
-        res.success, res.message = True, f"stopping ({self.controller.mode.value})"
+        mode = self._service(res, "stop", "stop service")
+        if mode is not None:
+            res.success, res.message = True, f"stopping ({mode})"
         return res
 
     def _on_home(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        if self._not_configured(res):
-            return res
-        msg = self.controller.home(time.monotonic(), self.home_joints)
-        res.success, res.message = not msg, msg or "homing"
+        msg = self._service(res, "home", self.home_joints.tolist())
+        if msg is not None:
+            res.success, res.message = not msg, msg or "homing"
         return res
 
     # ---- diagnostics -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        ctl = self.controller
-        if ctl is None:
+        loop = self.loop
+        if loop is None:
             return
+        try:
+            st = loop.call("status", timeout=2.0)
+        except Par4Error as err:
+            st = {"mode": "fault", "reason": str(err), "max_following_error": float("nan")}
+            st |= {"hardware": {}, "loop": {}}
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        loop = DiagnosticStatus(name="par4_driver: control loop", hardware_id="par4")
-        stats = self.stats.summary() if self.stats else {}
-        loop.level = DiagnosticStatus.OK
+        stats = st["loop"]
+        loop_st = DiagnosticStatus(name="par4_driver: control loop", hardware_id="par4")
+        loop_st.level = DiagnosticStatus.OK
         if stats.get("overruns", 0) > 0:
-            loop.level = DiagnosticStatus.WARN
-        loop.message = f"{len(stats) and stats['period_p99_ms']:.3f} ms p99" if stats else "idle"
-        loop.values = [KeyValue(key=k, value=f"{v:.4f}") for k, v in stats.items()]
+            loop_st.level = DiagnosticStatus.WARN
+        loop_st.message = f"{stats['period_p99_ms']:.3f} ms p99" if stats else "idle"
+        loop_st.values = [KeyValue(key=k, value=f"{v:.4f}") for k, v in stats.items()]
         state = DiagnosticStatus(name="par4_driver: state", hardware_id="par4")
-        state.level = DiagnosticStatus.ERROR if ctl.mode is Mode.FAULT else DiagnosticStatus.OK
-        state.message = f"{ctl.mode.value}{': ' + ctl.reason if ctl.reason else ''}"
+        state.level = DiagnosticStatus.ERROR if st["mode"] == "fault" else DiagnosticStatus.OK
+        state.message = f"{st['mode']}{': ' + st['reason'] if st['reason'] else ''}"
         state.values = [
-            KeyValue(key="max_following_error_rad", value=f"{ctl.max_following_error:.6f}"),
-            *(KeyValue(key=f"hardware.{k}", value=str(v)) for k, v in ctl.hw.status().items()),
+            KeyValue(key="max_following_error_rad", value=f"{st['max_following_error']:.6f}"),
+            *(KeyValue(key=f"hardware.{k}", value=v) for k, v in st["hardware"].items()),
         ]
-        arr.status = [loop, state]
+        arr.status = [loop_st, state]
         self.pub_diag.publish(arr)
 
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver driver``."""
-    sys.setswitchinterval(2e-4)  # let the control thread take the GIL back quickly
-    # Full garbage collections stop every thread for milliseconds: collect rarely, and move the
-    # start-up objects out of the collector's sight.
-    gc.set_threshold(50_000, 50, 100)
     rclpy.init(args=args)
     node = DriverNode()
-    gc.freeze()
     executor = MultiThreadedExecutor(num_threads=3)
     executor.add_node(node)
     try:

@@ -18,13 +18,13 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.conversions import point_msg
+from par4_driver.ros_compat import ActionClient
 from par4_msgs.action import ExecuteTrajectory
 
 from ..trajectory import TrajectorySamples

@@ -32,7 +32,7 @@ def driver(ros_process, ros_node, tmp_path):
         ctx = spinning(node)
         ctx.__enter__()
         made.append(ctx)
-        client.wait_ready()
+        client.wait_ready(poses=with_state)
         return client
 
     yield start

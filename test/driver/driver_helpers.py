@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 from builtin_interfaces.msg import Time
-from rclpy.action import ActionClient
 from rosutil import REPO, wait_until
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.conversions import point_msg, seconds_to_duration
 from par4_driver.dynamics import Dynamics
+from par4_driver.ros_compat import ActionClient
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TimedOutput
 from par4_planner.cycle import Law, MoveOptions, plan_move
@@ -99,9 +99,12 @@ class DriverClient:
         node.create_subscription(PoseStamped, "tcp_pose", self.poses.append, 100)
         node.create_subscription(TimedOutput, "digital_outputs", self.outputs.append, 10)
 
-    def wait_ready(self, timeout: float = 30.0) -> None:
+    def wait_ready(self, timeout: float = 30.0, poses: bool = False) -> None:
+        """Until the action server is found and the topics flow here (discovery is over)."""
         assert self.action.wait_for_server(timeout_sec=timeout), "execute_trajectory not found"
         wait_until(lambda: len(self.joint_states) > 5, timeout, "joint_states from the driver")
+        if poses:
+            wait_until(lambda: len(self.poses) > 5, timeout, "tcp_pose from the state node")
 
     def call(self, client, timeout: float = 10.0) -> Trigger.Response:
         assert client.wait_for_service(timeout_sec=timeout)

@@ -1,0 +1,557 @@
+"""The control loop in its own process: hardware plugin + ``Controller`` at the update rate.
+
+Why a process: in the node's process the loop shares one interpreter lock with rclpy, whose
+message conversion, executor and DDS writes (a reliable write can block for ~100 ms holding the
+lock) delayed the loop by milliseconds (1 kHz p99 period error 0.4 ms idle, 2–4 ms while
+cycling, thousands of overruns a minute). Here the loop owns its interpreter, runs with
+``SCHED_FIFO`` when allowed, and never waits for ROS: the node (``nodes/driver.py``) only
+translates between ROS and this process.
+
+Protocol, over two ``multiprocessing`` pipes carrying pickled tuples (ROS-free, SI units,
+monotonic times from ``time.monotonic()``, which both processes share):
+
+- commands (node → loop), each answered on the same pipe with ``("ok", value)`` or
+  ``("err", kind, code, message)``: ``activate``, ``deactivate``, ``enable``, ``reset``,
+  ``stop``, ``home``, ``submit``, ``cancel``, ``inject``, ``status``, ``shutdown``;
+- events (loop → node), never waited for: ``("js", stamp_ns, q, q̇, effort)`` at the
+  joint_states rate, ``("out", name, value, time_from_start)`` when a timed output fires,
+  ``("fb", goal_id, desired, actual, progress)`` every ``feedback_period`` for the active
+  goal, ``("done", goal_id, status, code, message, max_error, final_error)`` once per goal,
+  ``("log", level, text)``.
+
+Events go through a sender thread with a bounded queue, so a node that is slow to read
+(a blocked publisher) costs joint-state samples, never loop periods.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import ctypes
+import gc
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import Par4Error
+from .execution import GoalRejected, JointTrajectoryPlan, ResultCode
+
+__all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """Everything the loop process needs (picklable). SI units.
+
+    Attributes:
+        robot_config: robot YAML path; plugin: hardware entry-point name; hw_params: its
+            parameters; params: ``ControllerParams`` (period = 1 / update rate).
+        js_period: joint_states period [s]; feedback_period: goal feedback period [s].
+        max_period: watchdog: a single period longer than this stops the robot [s].
+        max_overruns_per_s: watchdog: more overruns (> 1.5 periods) within 1 s stop it.
+        realtime_priority: SCHED_FIFO priority of the loop (0 = normal scheduling).
+    """
+
+    robot_config: str
+    plugin: str
+    hw_params: dict[str, Any]
+    params: Any  # ControllerParams (imported lazily: control pulls in the motion library)
+    js_period: float = 0.004
+    feedback_period: float = 0.02
+    max_period: float = 0.02
+    max_overruns_per_s: int = 500
+    realtime_priority: int = 50
+
+
+class LoopStats:
+    """Control-loop period statistics over a sliding window (for diagnostics and the bench)."""
+
+    def __init__(self, period: float, window: int = 2000) -> None:
+        self.period = period
+        self.samples = np.zeros(window)
+        self.n = 0
+        self.overruns = 0
+        self.last: float | None = None
+
+    def tick(self, now: float) -> float:
+        """Record a period ending at ``now`` [s]; return its length [s]."""
+        dt = 0.0 if self.last is None else now - self.last
+        if self.last is not None:
+            self.samples[self.n % self.samples.size] = dt
+            self.n += 1
+            if dt > 1.5 * self.period:
+                self.overruns += 1
+        self.last = now
+        return dt
+
+    def summary(self) -> dict[str, float]:
+        """Period p50/p99/max, p99 period error [ms], overruns and cycles since activation."""
+        s = self.samples[: min(self.n, self.samples.size)]
+        if s.size == 0:
+            return {}
+        p50, p99 = np.percentile(s, [50, 99])
+        return {
+            "period_p50_ms": float(p50 * 1e3),
+            "period_p99_ms": float(p99 * 1e3),
+            "period_max_ms": float(s.max() * 1e3),
+            "period_error_p99_ms": float(np.percentile(np.abs(s - self.period), 99) * 1e3),
+            "overruns": float(self.overruns),
+            "cycles": float(self.n),
+        }
+
+
+# ---- the loop process ----------------------------------------------------------------------
+
+
+class _Sender:
+    """Sends events from a normal-priority thread; drops the oldest joint states when full."""
+
+    def __init__(self, conn, maxlen: int = 2000) -> None:
+        self.conn = conn
+        self.items: collections.deque = collections.deque(maxlen=maxlen)
+        self.wake = threading.Event()
+        self.closed = False
+        self.thread = threading.Thread(target=self._run, name="par4_loop_events", daemon=True)
+        self.thread.start()
+
+    def put(self, item: tuple) -> None:
+        self.items.append(item)  # deque.append is atomic; a full deque drops its oldest item
+        self.wake.set()
+
+    def _run(self) -> None:
+        while not self.closed or self.items:
+            self.wake.wait(0.05)
+            self.wake.clear()
+            while self.items:
+                try:
+                    self.conn.send(self.items.popleft())
+                except (BrokenPipeError, EOFError, OSError):
+                    return
+
+    def close(self) -> None:
+        self.closed = True
+        self.wake.set()
+        self.thread.join(2.0)
+
+
+def _die_with_parent() -> None:
+    """SIGTERM this process when the node that started it dies (no orphan loop, ever)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class _Loop:
+    """The loop process's state: controller, timing, goals, events."""
+
+    def __init__(self, spec: LoopSpec, cmd, events: _Sender) -> None:
+        from .config import load_robot_config
+        from .control import Controller
+        from .hardware.interface import load_plugin
+
+        self.spec = spec
+        self.cmd = cmd
+        self.events = events
+        config = load_robot_config(Path(spec.robot_config))
+        self.hw = load_plugin(spec.plugin)
+        self.hw.configure(config, dict(spec.hw_params))
+        self.ctl = Controller(config, self.hw, spec.params)
+        self.period = spec.params.period
+        self.active = False
+        self.running = True
+        self.stats = LoopStats(self.period)
+        self.goals: dict[int, Any] = {}
+        self.next_id = 1
+        self.n_events = 0
+        self.deferred: tuple[float, str] | None = None  # (deadline, command) awaiting the stop
+
+    # ---- commands --------------------------------------------------------------------------
+
+    def handle(self, req: tuple, now: float) -> tuple | None:
+        """Run one command; return its reply (None: the reply comes later, see ``deferred``)."""
+        name, *args = req
+        ctl = self.ctl
+        if name == "submit":
+            plan: JointTrajectoryPlan = args[0]
+            goal = ctl.submit(plan, max(args[1], now))
+            gid = self.next_id
+            self.next_id += 1
+            self.goals[gid] = goal
+            return ("ok", (gid, goal.plan.start))
+        if name == "cancel":
+            goal = self.goals.get(args[0])
+            if goal is not None:
+                ctl.cancel(goal, now)
+            return ("ok", None)
+        if name == "stop":
+            ctl.stop(now, args[0])
+            return ("ok", ctl.mode.value)
+        if name == "enable":
+            msg = ctl.reset(now) or ctl.enable(now)
+            return ("ok", (msg, ctl.mode.value))
+        if name == "reset":
+            return ("ok", (ctl.reset(now), ctl.mode.value))
+        if name == "home":
+            return ("ok", ctl.home(now, np.asarray(args[0], dtype=float)))
+        if name == "inject":
+            inject = getattr(self.hw, "inject", None)
+            if inject is None:
+                raise Par4Error("this hardware plugin takes no run-time parameters")
+            inject(**args[0])
+            return ("ok", None)
+        if name == "status":
+            return ("ok", self.status())
+        if name == "activate":
+            return ("ok", self.activate(now))
+        if name in ("deactivate", "shutdown"):
+            if not self.active:
+                self.running = name != "shutdown"
+                return ("ok", None)
+            ctl.stop(now, "driver deactivated")
+            self.deferred = (now + 1.0, name)
+            return None
+        raise Par4Error(f"unknown loop command {name!r}")
+
+    def status(self) -> dict[str, Any]:
+        ctl = self.ctl
+        return {
+            "mode": ctl.mode.value,
+            "reason": ctl.reason,
+            "max_following_error": float(ctl.max_following_error),
+            "hardware": {k: str(v) for k, v in self.hw.status().items()},
+            "loop": self.stats.summary() if self.active else {},
+        }
+
+    def activate(self, now: float) -> str:
+        self.hw.activate()
+        self.ctl.step(now)  # read the joint state the controller will hold
+        msg = self.ctl.enable(now)
+        self.stats = LoopStats(self.period)
+        self.active = True
+        self.log("info", f"control loop: {self._realtime_priority()}")
+        return msg
+
+    def _finish_deferred(self, now: float) -> None:
+        from .control import Mode
+
+        deadline, name = self.deferred
+        if self.ctl.mode is Mode.STOPPING and now < deadline:
+            return
+        self.ctl.disable()
+        self.hw.deactivate()
+        self.active = False
+        self.deferred = None
+        self._goal_events()
+        if name == "shutdown":
+            self.running = False
+        self.cmd.send(("ok", None))
+
+    def _reply(self, req: tuple, now: float) -> None:
+        try:
+            reply = self.handle(req, now)
+        except GoalRejected as err:
+            reply = ("err", "GoalRejected", int(err.code), str(err))
+        except Exception as err:  # every failure is an answer, never a dead loop
+            reply = ("err", type(err).__name__, None, str(err))
+        if reply is not None:
+            self.cmd.send(reply)
+
+    # ---- loop ------------------------------------------------------------------------------
+
+    def _realtime_priority(self) -> str:
+        prio = int(self.spec.realtime_priority)
+        if prio <= 0:
+            return "normal scheduling (realtime_priority = 0)"
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except (PermissionError, OSError) as err:
+            return f"normal scheduling (SCHED_FIFO {prio} refused: {err.strerror})"
+        return f"SCHED_FIFO priority {prio}"
+
+    def log(self, level: str, text: str) -> None:
+        self.events.put(("log", level, text))
+
+    def run(self) -> None:
+        period = self.period
+        js_every = max(1, round(self.spec.js_period / period))
+        fb_every = max(1, round(self.spec.feedback_period / period))
+        recent: collections.deque = collections.deque()
+        k = 0
+        next_t = time.monotonic()
+        while self.running:
+            if not self.active:
+                if self.cmd.poll(0.02):
+                    self._reply(self.cmd.recv(), time.monotonic())
+                    next_t = time.monotonic()
+                continue
+            next_t += period
+            # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
+            remaining = next_t - time.monotonic()
+            if remaining > 2.5e-4:
+                time.sleep(remaining - 2e-4)
+            while time.monotonic() < next_t:
+                pass
+            now = time.monotonic()
+            dt = self.stats.tick(now)
+            if now - next_t > period:  # fell behind by a whole period: resynchronise
+                next_t = now
+            if dt > 1.5 * period:
+                recent.append(now)
+            while recent and now - recent[0] > 1.0:
+                recent.popleft()
+            if dt > self.spec.max_period or len(recent) > self.spec.max_overruns_per_s:
+                self.ctl.stop(
+                    now,
+                    f"watchdog: control loop missed its deadline (period {dt * 1e3:.1f} ms, "
+                    f"{len(recent)} overruns in 1 s)",
+                )
+            self.ctl.step(now)
+            k += 1
+            if k % js_every == 0 and self.ctl.measured is not None:
+                stamp = time.time_ns() - round((time.monotonic() - now) * 1e9)
+                q, qd, eff = self.ctl.measured
+                self.events.put(("js", stamp, q.tolist(), qd.tolist(), eff.tolist()))
+            self._output_events()
+            if k % fb_every == 0:
+                self._feedback()
+            self._goal_events()
+            if self.deferred is not None:
+                self._finish_deferred(now)
+            while self.cmd.poll():
+                self._reply(self.cmd.recv(), now)
+
+    def _output_events(self) -> None:
+        ev = self.ctl.output_events
+        if len(ev) > self.n_events:
+            goal = self.ctl.goal
+            for t_mono, name, value in ev[self.n_events :]:
+                start = goal.plan.start if goal is not None else t_mono
+                self.events.put(("out", name, bool(value), max(t_mono - start, 0.0)))
+            self.n_events = len(ev)
+
+    def _feedback(self) -> None:
+        goal = self.ctl.goal
+        if goal is None or goal.desired is None or goal.actual is None or goal.done.is_set():
+            return
+        for gid, g in self.goals.items():
+            if g is goal:
+                desired = tuple(a.tolist() for a in goal.desired)
+                actual = tuple(a.tolist() for a in goal.actual)
+                self.events.put(("fb", gid, desired, actual, float(goal.progress)))
+                return
+
+    def _goal_events(self) -> None:
+        for gid in [g for g, goal in self.goals.items() if goal.done.is_set()]:
+            goal = self.goals.pop(gid)
+            self.events.put(
+                (
+                    "done",
+                    gid,
+                    goal.status.value,
+                    int(goal.code),
+                    goal.message,
+                    np.asarray(goal.max_error, dtype=float).tolist(),
+                    np.asarray(goal.final_error, dtype=float).tolist(),
+                )
+            )
+
+
+def _child_main(spec: LoopSpec, cmd, evt) -> None:
+    """Entry point of the loop process."""
+    _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the node stops the robot, then us
+    sys.setswitchinterval(2e-4)  # hand the interpreter back to the loop quickly
+    events = _Sender(evt)  # started before SCHED_FIFO: the sender keeps normal priority
+    try:
+        loop = _Loop(spec, cmd, events)
+    except Exception as err:
+        cmd.send(("err", type(err).__name__, None, str(err)))
+        events.close()
+        return
+    # Full garbage collections stop the loop for milliseconds: collect rarely, and move the
+    # start-up objects out of the collector's sight.
+    gc.collect()
+    gc.set_threshold(50_000, 50, 100)
+    gc.freeze()
+    cmd.send(("ok", {"hardware": {k: str(v) for k, v in loop.hw.status().items()}}))
+    try:
+        loop.run()
+    finally:
+        events.close()
+
+
+# ---- the node's side ------------------------------------------------------------------------
+
+
+@dataclass
+class GoalProxy:
+    """The node's view of a goal running in the loop process (updated by its events)."""
+
+    gid: int
+    start: float  # monotonic start time [s]
+    status: Any = None  # control.GoalStatus once done
+    code: ResultCode = ResultCode.SUCCESSFUL
+    message: str = ""
+    max_error: list[float] = field(default_factory=lambda: [0.0] * 4)
+    final_error: list[float] = field(default_factory=lambda: [0.0] * 4)
+    desired: tuple | None = None  # (q, q̇, q̈) lists
+    actual: tuple | None = None  # (q, q̇, effort) lists
+    progress: float = 0.0
+    done: threading.Event = field(default_factory=threading.Event)
+
+
+class LoopClient:
+    """Starts the loop process and talks to it (commands, events, goals); node side.
+
+    ``on_event(item)`` is called from a reader thread for ``js``, ``out`` and ``log`` events,
+    and with ``("exit", exitcode)`` if the process ends without being asked to.
+    """
+
+    def __init__(
+        self, spec: LoopSpec, on_event: Callable[[tuple], None], start_timeout: float = 60.0
+    ) -> None:
+        ctx = mp.get_context("spawn")  # never fork a process that runs DDS threads
+        self._cmd, child_cmd = ctx.Pipe()
+        evt_read, evt_write = ctx.Pipe(duplex=False)
+        self._evt = evt_read
+        self._lock = threading.Lock()
+        self._goal_lock = threading.Lock()
+        self._goals: dict[int, GoalProxy] = {}
+        self._on_event = on_event
+        self._closing = False
+        self.process = ctx.Process(
+            target=_child_main, args=(spec, child_cmd, evt_write), name="par4_loop", daemon=True
+        )
+        self.process.start()
+        child_cmd.close()
+        evt_write.close()
+        self.info = self._answer(start_timeout, "start")
+        self._reader = threading.Thread(target=self._read, name="par4_loop_reader", daemon=True)
+        self._reader.start()
+
+    # ---- commands --------------------------------------------------------------------------
+
+    def call(self, *req: Any, timeout: float = 10.0) -> Any:
+        """Send a command and return its value; raise ``GoalRejected`` / ``Par4Error``."""
+        with self._lock:
+            if not self.process.is_alive():
+                raise Par4Error(f"control loop process is not running (exit {self.exitcode})")
+            self._cmd.send(req)
+            return self._answer(timeout, req[0])
+
+    def _answer(self, timeout: float, what: str) -> Any:
+        deadline = time.monotonic() + timeout
+        while not self._cmd.poll(0.05):
+            if not self.process.is_alive() and not self._cmd.poll():
+                raise Par4Error(
+                    f"control loop process exited (code {self.process.exitcode}) during {what}"
+                )
+            if time.monotonic() > deadline:
+                raise Par4Error(f"control loop process did not answer {what!r} in {timeout} s")
+        try:
+            kind, *rest = self._cmd.recv()
+        except EOFError as err:
+            raise Par4Error(f"control loop process closed its pipe during {what}") from err
+        if kind == "ok":
+            return rest[0]
+        err_kind, code, message = rest
+        if err_kind == "GoalRejected":
+            raise GoalRejected(ResultCode(code), message)
+        raise Par4Error(message)
+
+    def submit(self, plan: JointTrajectoryPlan, now: float) -> GoalProxy:
+        """Submit a goal (raises ``GoalRejected`` with the controller's code)."""
+        # Held across the call: the reader applies this goal's events only once it is known.
+        with self._goal_lock:
+            gid, start = self.call("submit", plan, now)
+            proxy = GoalProxy(gid, start)
+            self._goals[gid] = proxy
+            return proxy
+
+    def cancel(self, goal: GoalProxy) -> None:
+        self.call("cancel", goal.gid)
+
+    @property
+    def exitcode(self) -> int | None:
+        return self.process.exitcode
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Stop the robot (controlled stop), end the loop process and wait for it."""
+        self._closing = True
+        if self.process.is_alive():
+            with contextlib.suppress(Par4Error, BrokenPipeError, OSError):
+                self.call("shutdown", timeout=timeout)
+            self.process.join(timeout)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(2.0)
+        self._reader.join(2.0)
+        self._abort_open_goals("driver shut down")
+
+    # ---- events ----------------------------------------------------------------------------
+
+    def _read(self) -> None:
+        while True:
+            try:
+                item = self._evt.recv()
+            except (EOFError, OSError):
+                break
+            batch = [item]
+            while len(batch) < 500 and self._evt.poll():
+                try:
+                    batch.append(self._evt.recv())
+                except (EOFError, OSError):
+                    break
+            # only the newest joint state of a backlog is worth publishing
+            last_js = max((i for i, it in enumerate(batch) if it[0] == "js"), default=-1)
+            for i, it in enumerate(batch):
+                if it[0] == "js" and i != last_js:
+                    continue
+                if it[0] in ("fb", "done"):
+                    self._goal_event(it)
+                else:
+                    self._on_event(it)
+        self._abort_open_goals(f"control loop process exited (code {self.process.exitcode})")
+        if not self._closing:
+            self.process.join(1.0)
+            self._on_event(("exit", self.process.exitcode))
+
+    def _goal_event(self, item: tuple) -> None:
+        with self._goal_lock:
+            proxy = self._goals.get(item[1])
+            if proxy is None:  # a goal whose submit call gave up waiting: nobody to tell
+                return
+            self._apply(proxy, item)
+            if item[0] == "done":
+                del self._goals[item[1]]
+
+    @staticmethod
+    def _apply(proxy: GoalProxy, item: tuple) -> None:
+        from .control import GoalStatus
+
+        if item[0] == "fb":
+            proxy.desired, proxy.actual, proxy.progress = item[2], item[3], item[4]
+            return
+        _, _, status, code, message, max_error, final_error = item
+        proxy.status, proxy.code, proxy.message = GoalStatus(status), ResultCode(code), message
+        proxy.max_error, proxy.final_error = max_error, final_error
+        proxy.done.set()
+
+    def _abort_open_goals(self, why: str) -> None:
+        from .control import GoalStatus
+
+        with self._goal_lock:
+            for proxy in self._goals.values():
+                if not proxy.done.is_set():
+                    proxy.status, proxy.code = GoalStatus.ABORTED, ResultCode.HARDWARE_ERROR
+                    proxy.message = why
+                    proxy.done.set()
+            self._goals.clear()

@@ -1,0 +1,46 @@
+"""Workarounds for known bugs of the pinned rclpy (7.1.6, the newest Jazzy wheel on PyPI).
+
+Each one names the upstream issue; drop it when the pin moves past the fix.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from rclpy.action import ActionClient as _RclpyActionClient
+
+__all__ = ["ActionClient"]
+
+
+class ActionClient(_RclpyActionClient):
+    """``rclpy.action.ActionClient`` without the lost-response race (ros2/rclpy#1123).
+
+    ``send_goal_async`` (and the cancel / result requests) send the request, then record its
+    sequence number. When the executor runs in another thread and the server answers fast,
+    the response can be processed in between: rclpy logs "Ignoring unexpected goal response"
+    and the future never completes. The fix upstream (ros2/rclpy#1308, backported in #1519)
+    is not in 7.1.6. Here a lock covers send + record, and ``execute`` passes through the same
+    lock first: a response is only ever handled once its request is on record.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        self._request_lock = threading.RLock()
+        super().__init__(*args, **kwargs)
+
+    def send_goal_async(self, *args, **kwargs):
+        with self._request_lock:
+            return super().send_goal_async(*args, **kwargs)
+
+    def _cancel_goal_async(self, *args, **kwargs):
+        with self._request_lock:
+            return super()._cancel_goal_async(*args, **kwargs)
+
+    def _get_result_async(self, *args, **kwargs):
+        with self._request_lock:
+            return super()._get_result_async(*args, **kwargs)
+
+    async def execute(self, taken_data):
+        # The response was taken, so its request was sent: wait until it is on record.
+        with self._request_lock:
+            pass
+        return await super().execute(taken_data)
