@@ -286,9 +286,13 @@ class Controller:
                 self._start_stop(now, "goal canceled")
 
     def stop(self, now: float, reason: str = "stop requested") -> None:
-        """Controlled, jerk-limited stop from the current desired state (any mode but DISABLED)."""
+        """Controlled, jerk-limited stop from the current desired state (EXECUTING or IDLE).
+
+        A stop in progress goes on: restarting it every period (a watchdog that keeps firing)
+        would sample each new stop at its start and freeze the set-point at speed.
+        """
         with self.lock:
-            if self.mode in (Mode.EXECUTING, Mode.IDLE, Mode.STOPPING):
+            if self.mode in (Mode.EXECUTING, Mode.IDLE):
                 self._start_stop(now, reason)
 
     def home(self, now: float, home_joints: F64) -> str:

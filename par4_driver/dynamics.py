@@ -200,7 +200,8 @@ class Dynamics:
         simulator's hot path: with M_X the generalised mass of the plate points and payload on
         X, A = i_act I + Jᵀ M_X J and b = Jᵀ f₀ − cos(q) g(L_G m4 + L m5) + friction, where f₀
         holds gravity and the velocity-product terms at q̈ = 0 (Ẍ₀ = J̇ q̇). Forward dynamics is
-        q̈ = A⁻¹ (τ − b).
+        q̈ = A⁻¹ (τ − b). M_X = [[m I₃, μ₁ n'], [μ₁ n'ᵀ, μ₂ + ρ² i_p]] with the half-plate
+        moments μ₁ = Σ m_k κ_k h, μ₂ = Σ m_k κ_k² h² (|n'| = 1), as in ``_weighted_forces``.
         """
         kin = self.kin
         X = np.asarray(X, dtype=float)
@@ -208,38 +209,44 @@ class Dynamics:
         qd = np.asarray(qd, dtype=float)
         pay = self.config.payload if payload is None else payload
         p = self.params
-        d, dA, dn, ddn, _ = (a[0] for a in kin._chain_vectors(X[None], q[None]))
-        kh = kin.k * kin.h
-        Jx = np.empty((4, 4))
-        Jx[:, :3] = d
-        Jx[:, 3] = kh * (d @ dn)
+        d, dA, dn, ddn, ddA = (a[0] for a in kin._chain_vectors(X[None], q[None]))
+        kh = (kin.k * kin.h)[:, None]
+        Jx = np.column_stack([d, kh[:, 0] * (d @ dn)])
         jq = np.einsum("ic,ic->i", d, dA)
-        J = np.linalg.solve(Jx, np.diag(jq))
+        Jx_inv = np.linalg.inv(Jx)
+        J = Jx_inv * jq  # J_x⁻¹ diag(J_q)
         Xd = J @ qd
+        th_d = float(Xd[3])
         # Ẍ₀ = J_x⁻¹ c: the second-order closure term at q̈ = 0 (see Kinematics._accel_term)
-        dd = dA * qd[:, None] - Xd[:3] - (kh[:, None] * dn) * Xd[3]
-        sq, cq = np.sin(q), np.cos(q)
-        ddA = np.stack([-kin.L * cq * kin.w[:, 0], -kin.L * cq * kin.w[:, 1], kin.L * sq], 1)
-        second = ddA * (qd * qd)[:, None] - (kh[:, None] * ddn) * Xd[3] ** 2
+        dd = dA * qd[:, None] - Xd[:3] - kh * dn * th_d
+        second = ddA * (qd * qd)[:, None] - kh * ddn * (th_d * th_d)
         c = np.einsum("ic,ic->i", dd, dd) + np.einsum("ic,ic->i", d, second)
-        Xdd0 = np.linalg.solve(Jx, c)
-        M = np.zeros((4, 4))
-        f0 = np.zeros(4)
-        ez_g = np.array([0.0, 0.0, p.g])
-        for kappa, m in zip(self.kappa, (p.m1, p.m2), strict=True):
-            t = np.array([kappa * self.h * dn[0], kappa * self.h * dn[1], 0.0])  # ∂p_k/∂θ
-            M[:3, :3] += m * np.eye(3)
-            M[:3, 3] += m * t
-            M[3, :3] += m * t
-            M[3, 3] += m * (t @ t)
-            acc0 = Xdd0[:3] + kappa * self.h * (dn * Xdd0[3] + ddn * Xd[3] ** 2) + ez_g
-            f0[:3] += m * acc0
-            f0[3] += m * (t @ acc0)
-        M[:3, :3] += pay.mass * np.eye(3)
-        M[3, 3] += self.rho2 * pay.inertia
-        f0[:3] += pay.mass * (Xdd0[:3] + ez_g)
-        f0[3] += self.rho2 * pay.inertia * Xdd0[3]
-        A = p.i_act * np.eye(4) + J.T @ M @ J
+        Xdd0 = Jx_inv @ c
+        ka, kb = self.kappa
+        m = p.m1 + p.m2 + pay.mass
+        mu1 = (p.m1 * ka + p.m2 * kb) * self.h
+        mu2 = (p.m1 * ka * ka + p.m2 * kb * kb) * self.h**2
+        i_t = self.rho2 * pay.inertia
+        cn, sn = -float(dn[0]), -float(dn[1])  # n' = (−cos θ, −sin θ, 0)
+        M = np.array(
+            [
+                [m, 0.0, 0.0, -mu1 * cn],
+                [0.0, m, 0.0, -mu1 * sn],
+                [0.0, 0.0, m, 0.0],
+                [-mu1 * cn, -mu1 * sn, 0.0, mu2 + i_t],
+            ]
+        )
+        ax, ay, az, th_dd = Xdd0.tolist()
+        f0 = np.array(
+            [
+                m * ax + mu1 * (-cn * th_dd + sn * th_d * th_d),
+                m * ay + mu1 * (-sn * th_dd - cn * th_d * th_d),
+                m * (az + p.g),
+                mu1 * (-cn * ax - sn * ay) + (mu2 + i_t) * th_dd,
+            ]
+        )
+        A = J.T @ M @ J
+        A[np.diag_indices(4)] += p.i_act
         b = J.T @ f0 - np.cos(q) * p.gravity_moment + p.f_s * np.sign(qd) + p.f_v * qd
         return A, b
 

@@ -13,6 +13,7 @@ acceleration fades out over ``blend_time``, so there is no jump in any of the th
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -96,6 +97,7 @@ class JointTrajectoryPlan:
     path_tolerance: F64 = field(default_factory=lambda: np.full(4, 0.05))
     goal_tolerance: F64 = field(default_factory=lambda: np.full(4, 0.005))
     goal_time_tolerance: float = 0.5
+    _coef: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def duration(self) -> float:
@@ -103,6 +105,7 @@ class JointTrajectoryPlan:
 
     def prepend_state(self, q: F64, qd: F64, qdd: F64) -> None:
         """Start from the given state at t = 0 (first knot later than 0)."""
+        self._coef = None
         self.t = np.concatenate([[0.0], self.t])
         self.q = np.vstack([q, self.q])
         if self.qd is not None:
@@ -112,49 +115,83 @@ class JointTrajectoryPlan:
         if self.effort is not None:
             self.effort = np.vstack([self.effort[0], self.effort])
 
+    def _coefficients(self) -> tuple[list[float], F64, F64]:
+        """Knot times (list), per-segment polynomials in u = (t − t_k)/h_k, (n−1, 6, 4), and
+        effort lines (n−1, 2, 4). Linear, cubic or quintic Hermite (by the derivatives given),
+        all written as quintics; cached until ``prepend_state``."""
+        if self._coef is not None:
+            return self._coef
+        h = np.diff(self.t)[:, None]
+        p0, p1 = self.q[:-1], self.q[1:]
+        C = np.zeros((h.size, 6, 4))
+        C[:, 0] = p0
+        if self.qd is None:  # linear
+            C[:, 1] = p1 - p0
+        elif self.qdd is None:  # cubic Hermite
+            v0, v1 = self.qd[:-1] * h, self.qd[1:] * h
+            C[:, 1] = v0
+            C[:, 2] = 3 * (p1 - p0) - 2 * v0 - v1
+            C[:, 3] = -2 * (p1 - p0) + v0 + v1
+        else:  # quintic Hermite
+            v0, v1 = self.qd[:-1] * h, self.qd[1:] * h
+            a0, a1 = self.qdd[:-1] * h * h, self.qdd[1:] * h * h
+            C[:, 1] = v0
+            C[:, 2] = a0 / 2
+            C[:, 3] = 10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
+            C[:, 4] = -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
+            C[:, 5] = 6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
+        E = np.zeros((h.size, 2, 4))
+        if self.effort is not None:
+            E[:, 0] = self.effort[:-1]
+            E[:, 1] = self.effort[1:] - self.effort[:-1]
+        self._coef = (self.t.tolist(), C, E)
+        return self._coef
+
     def sample(self, tau: F64 | float) -> tuple[F64, F64, F64, F64]:
-        """q, q̇, q̈, effort at trajectory times tau (clipped); arrays (n, 4) or (4,)."""
+        """q, q̇, q̈, effort at trajectory times tau (clipped); arrays (n, 4) or (4,).
+
+        A scalar time (the control loop's call, once per period) takes a short path: one
+        bisection and one (3, 6) × (6, 4) product.
+        """
         scalar = np.ndim(tau) == 0
-        t = np.clip(np.atleast_1d(np.asarray(tau, dtype=float)), self.t[0], self.t[-1])
         if self.t.size == 1:  # a single point (before prepend_state): hold it
-            rows = np.zeros(t.size, dtype=int)
+            rows = np.zeros(1 if scalar else np.size(tau), dtype=int)
             q = self.q[rows]
             qd = np.zeros_like(q) if self.qd is None else self.qd[rows]
             qdd = np.zeros_like(q) if self.qdd is None else self.qdd[rows]
             eff = np.zeros_like(q) if self.effort is None else self.effort[rows]
             return (q[0], qd[0], qdd[0], eff[0]) if scalar else (q, qd, qdd, eff)
+        tt, C, E = self._coefficients()
+        if scalar:
+            x = min(max(float(tau), tt[0]), tt[-1])
+            k = min(max(bisect.bisect_right(tt, x) - 1, 0), len(tt) - 2)
+            h = tt[k + 1] - tt[k]
+            u = (x - tt[k]) / h
+            u2, u3 = u * u, u * u * u
+            M = np.array(
+                [
+                    [1.0, u, u2, u3, u2 * u2, u2 * u3],
+                    [0.0, 1.0 / h, 2 * u / h, 3 * u2 / h, 4 * u3 / h, 5 * u2 * u2 / h],
+                    [0.0, 0.0, 2 / h**2, 6 * u / h**2, 12 * u2 / h**2, 20 * u3 / h**2],
+                ]
+            )
+            q, qd, qdd = M @ C[k]
+            return q, qd, qdd, E[k, 0] + u * E[k, 1]
+        t = np.clip(np.atleast_1d(np.asarray(tau, dtype=float)), tt[0], tt[-1])
         k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 2)
         h = (self.t[k + 1] - self.t[k])[:, None]
-        u = ((t - self.t[k])[:, None]) / h
-        p0, p1 = self.q[k], self.q[k + 1]
-        if self.qd is None:  # linear
-            q = p0 + (p1 - p0) * u
-            qd = (p1 - p0) / h * np.ones_like(u)
-            qdd = np.zeros_like(q)
-        elif self.qdd is None:  # cubic Hermite: p0 + v0 u + c2 u² + c3 u³
-            v0, v1 = self.qd[k] * h, self.qd[k + 1] * h
-            c2 = 3 * (p1 - p0) - 2 * v0 - v1
-            c3 = -2 * (p1 - p0) + v0 + v1
-            q = p0 + u * (v0 + u * (c2 + u * c3))
-            qd = (v0 + u * (2 * c2 + 3 * c3 * u)) / h
-            qdd = (2 * c2 + 6 * c3 * u) / h**2
-        else:  # quintic Hermite
-            v0, v1 = self.qd[k] * h, self.qd[k + 1] * h
-            a0, a1 = self.qdd[k] * h * h, self.qdd[k + 1] * h * h
-            c2 = a0 / 2
-            c3 = 10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
-            c4 = -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
-            c5 = 6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
-            q = p0 + u * (v0 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
-            qd = (v0 + u * (2 * c2 + u * (3 * c3 + u * (4 * c4 + 5 * c5 * u)))) / h
-            qdd = (2 * c2 + u * (6 * c3 + u * (12 * c4 + 20 * c5 * u))) / h**2
-        if self.effort is None:
-            eff = np.zeros_like(q)
-        else:
-            eff = self.effort[k] + (self.effort[k + 1] - self.effort[k]) * u
-        if scalar:
-            return q[0], qd[0], qdd[0], eff[0]
-        return q, qd, qdd, eff
+        u = (t - self.t[k])[:, None] / h
+        powers = u ** np.arange(6)  # (n, 6)
+        n = np.arange(6)
+        d1 = np.zeros_like(powers)
+        d1[:, 1:] = n[1:] * powers[:, :-1] / h
+        d2 = np.zeros_like(powers)
+        d2[:, 2:] = n[2:] * (n[2:] - 1) * powers[:, :-2] / h**2
+        Ck = C[k]
+        q = np.einsum("ni,nij->nj", powers, Ck)
+        qd = np.einsum("ni,nij->nj", d1, Ck)
+        qdd = np.einsum("ni,nij->nj", d2, Ck)
+        return q, qd, qdd, E[k, 0] + u * E[k, 1]
 
 
 def _arr(points: list[list[float]], name: str, n: int, required: bool) -> F64 | None:
@@ -269,16 +306,21 @@ def plan_from_points(
     return plan
 
 
+def _fade_coefficients(d0: F64, v0: F64, a0: F64, T: float) -> tuple[F64, F64, F64]:
+    """c3, c4, c5 of e = d0 + v0 τ + a0 τ²/2 + c3 τ³ + c4 τ⁴ + c5 τ⁵ with e = ė = ë = 0 at T."""
+    T2 = T * T
+    c3 = (-20 * d0 - 12 * v0 * T - 3 * a0 * T2) / (2 * T2 * T)
+    c4 = (30 * d0 + 16 * v0 * T + 3 * a0 * T2) / (2 * T2 * T2)
+    c5 = (-12 * d0 - 6 * v0 * T - a0 * T2) / (2 * T2 * T2 * T)
+    return c3, c4, c5
+
+
 def _quintic_fade(d0: F64, v0: F64, a0: F64, T: float, tau: float) -> tuple[F64, F64, F64]:
     """e(τ) with e(0) = d0, ė(0) = v0, ë(0) = a0 and e = ė = ë = 0 at τ = T (τ ≥ T → 0)."""
     if tau >= T:
         z = np.zeros_like(d0)
         return z, z, z
-    # e = d0 + v0 τ + a0 τ²/2 + c3 τ³ + c4 τ⁴ + c5 τ⁵ with zero end conditions at T
-    T2, T3, T4, T5 = T * T, T**3, T**4, T**5
-    c3 = (-20 * d0 - 12 * v0 * T - 3 * a0 * T2) / (2 * T3)
-    c4 = (30 * d0 + 16 * v0 * T + 3 * a0 * T2) / (2 * T4)
-    c5 = (-12 * d0 - 6 * v0 * T - a0 * T2) / (2 * T5)
+    c3, c4, c5 = _fade_coefficients(d0, v0, a0, T)
     e = d0 + v0 * tau + a0 * tau**2 / 2 + c3 * tau**3 + c4 * tau**4 + c5 * tau**5
     ed = v0 + a0 * tau + 3 * c3 * tau**2 + 4 * c4 * tau**3 + 5 * c5 * tau**4
     edd = a0 + 6 * c3 * tau + 12 * c4 * tau**2 + 20 * c5 * tau**3
@@ -318,5 +360,9 @@ class SplicedTrajectory:
         """Largest |ë| of the splice correction [rad/s²] (0 without splice)."""
         if self.delta is None:
             return 0.0
-        taus = np.linspace(0.0, self.blend, 50)
-        return float(max(np.abs(_quintic_fade(*self.delta, self.blend, t)[2]).max() for t in taus))
+        # ë(τ) = a0 + 6 c3 τ + 12 c4 τ² + 20 c5 τ³ on [0, T], at 50 points for all joints at once
+        a0 = self.delta[2]
+        c3, c4, c5 = _fade_coefficients(*self.delta, self.blend)
+        tau = np.linspace(0.0, self.blend, 50)[:, None]
+        edd = a0 + tau * (6 * c3 + tau * (12 * c4 + 20 * c5 * tau))
+        return float(np.abs(edd).max())

@@ -19,8 +19,9 @@ monotonic times from ``time.monotonic()``, which both processes share):
   goal, ``("done", goal_id, status, code, message, max_error, final_error)`` once per goal,
   ``("log", level, text)``.
 
-Events go through a sender thread with a bounded queue, so a node that is slow to read
-(a blocked publisher) costs joint-state samples, never loop periods.
+Events are written to a non-blocking pipe from the loop itself (no thread to share the
+interpreter with), so a node that is slow to read (a blocked publisher) costs joint-state
+samples, never loop periods.
 """
 
 from __future__ import annotations
@@ -31,7 +32,10 @@ import ctypes
 import gc
 import multiprocessing as mp
 import os
+import pickle
+import select
 import signal
+import struct
 import sys
 import threading
 import time
@@ -112,35 +116,65 @@ class LoopStats:
 # ---- the loop process ----------------------------------------------------------------------
 
 
-class _Sender:
-    """Sends events from a normal-priority thread; drops the oldest joint states when full."""
+class _EventPipe:
+    """Writes events to the node without ever blocking the loop (and without a thread).
 
-    def __init__(self, conn, maxlen: int = 2000) -> None:
-        self.conn = conn
-        self.items: collections.deque = collections.deque(maxlen=maxlen)
-        self.wake = threading.Event()
-        self.closed = False
-        self.thread = threading.Thread(target=self._run, name="par4_loop_events", daemon=True)
-        self.thread.start()
+    The pipe is non-blocking and each event is one ``multiprocessing.Connection`` frame
+    (4-byte length + pickle) of at most ``PIPE_BUF`` bytes, which POSIX writes whole or not at
+    all. When the node is slow to read and the pipe is full, joint states are dropped (a newer
+    one follows within milliseconds); every other event waits in a backlog, in order.
+    """
+
+    MAX_FRAME = select.PIPE_BUF
+
+    def __init__(self, conn) -> None:
+        self.conn = conn  # kept open by this object
+        self.fd = conn.fileno()
+        os.set_blocking(self.fd, False)
+        self.backlog: collections.deque = collections.deque()
+        self.dropped = 0
+        self.broken = False
 
     def put(self, item: tuple) -> None:
-        self.items.append(item)  # deque.append is atomic; a full deque drops its oldest item
-        self.wake.set()
+        self.flush()
+        if self.backlog or not self._write(item):
+            if item[0] == "js":
+                self.dropped += 1
+            else:
+                self.backlog.append(item)
 
-    def _run(self) -> None:
-        while not self.closed or self.items:
-            self.wake.wait(0.05)
-            self.wake.clear()
-            while self.items:
-                try:
-                    self.conn.send(self.items.popleft())
-                except (BrokenPipeError, EOFError, OSError):
-                    return
+    def flush(self) -> None:
+        while self.backlog and self._write(self.backlog[0]):
+            self.backlog.popleft()
+
+    def _write(self, item: tuple) -> bool:
+        if self.broken:
+            return True  # the node is gone: nothing to tell
+        data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        frame = struct.pack("!i", len(data)) + data
+        if len(frame) > self.MAX_FRAME:
+            raise ValueError(f"event {item[0]!r} of {len(frame)} bytes exceeds PIPE_BUF")
+        try:
+            os.write(self.fd, frame)
+        except BlockingIOError:
+            return False
+        except (BrokenPipeError, OSError):
+            self.broken = True
+        return True
 
     def close(self) -> None:
-        self.closed = True
-        self.wake.set()
-        self.thread.join(2.0)
+        """Deliver the backlog (blocking: the node reads until the pipe closes), then close."""
+        if not self.broken:
+            os.set_blocking(self.fd, True)
+            with contextlib.suppress(BrokenPipeError, OSError):
+                while self.backlog:
+                    self.conn.send(self.backlog.popleft())
+        self.conn.close()
+
+
+def _short(text: str, limit: int = 1500) -> str:
+    """Messages travel in one pipe frame: keep them bounded."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _die_with_parent() -> None:
@@ -152,7 +186,7 @@ def _die_with_parent() -> None:
 class _Loop:
     """The loop process's state: controller, timing, goals, events."""
 
-    def __init__(self, spec: LoopSpec, cmd, events: _Sender) -> None:
+    def __init__(self, spec: LoopSpec, cmd, events: _EventPipe) -> None:
         from .config import load_robot_config
         from .control import Controller
         from .hardware.interface import load_plugin
@@ -277,7 +311,7 @@ class _Loop:
         return f"SCHED_FIFO priority {prio}"
 
     def log(self, level: str, text: str) -> None:
-        self.events.put(("log", level, text))
+        self.events.put(("log", level, _short(text)))
 
     def run(self) -> None:
         period = self.period
@@ -323,6 +357,7 @@ class _Loop:
             if k % fb_every == 0:
                 self._feedback()
             self._goal_events()
+            self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
             while self.cmd.poll():
@@ -357,7 +392,7 @@ class _Loop:
                     gid,
                     goal.status.value,
                     int(goal.code),
-                    goal.message,
+                    _short(goal.message),
                     np.asarray(goal.max_error, dtype=float).tolist(),
                     np.asarray(goal.final_error, dtype=float).tolist(),
                 )
@@ -369,7 +404,7 @@ def _child_main(spec: LoopSpec, cmd, evt) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the node stops the robot, then us
     sys.setswitchinterval(2e-4)  # hand the interpreter back to the loop quickly
-    events = _Sender(evt)  # started before SCHED_FIFO: the sender keeps normal priority
+    events = _EventPipe(evt)
     try:
         loop = _Loop(spec, cmd, events)
     except Exception as err:

@@ -20,6 +20,7 @@ its velocity is forced to 0), ``encoder_dropout`` (read fails with ERROR), ``lat
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 from dataclasses import dataclass, replace
 from typing import Any
@@ -61,6 +62,7 @@ class MockParams:
     encoder_dropout: bool = False
     latency_cycles: int = 0
     torque_scale: float = 1.0
+    bus_delay: float = 0.0  # [s] each read blocks this long (a slow fieldbus: missed deadlines)
 
     def __post_init__(self) -> None:
         if self.fidelity not in ("ideal", "servo"):
@@ -80,6 +82,8 @@ class MockParams:
             raise HardwareError(f"mock.stall_axis = {self.stall_axis}: must be 0 (none) or 1..4")
         if self.latency_cycles < 0 or not 0 < self.torque_scale <= 1.0:
             raise HardwareError("mock.latency_cycles must be >= 0 and torque_scale in (0, 1]")
+        if not 0.0 <= self.bus_delay <= 0.1:
+            raise HardwareError(f"mock.bus_delay = {self.bus_delay!r} s: must be in [0, 0.1]")
 
 
 #: how long a drive extrapolates a set-point with its acceleration, then its velocity [s]; a
@@ -190,6 +194,8 @@ class MockHardware(HardwareInterface):
     # ---- loop ------------------------------------------------------------------------------
 
     def read(self, now: float) -> tuple[ReturnType, JointReading | None]:
+        if self.params.bus_delay > 0.0:
+            time.sleep(self.params.bus_delay)  # the exchange takes this long; the loop waits
         # The plant evolved since the last call under the command it was given: advance it to
         # `now` first, so late or early periods are simulated with their true length.
         if self._advance(now) is ReturnType.ERROR:
@@ -329,6 +335,7 @@ class MockHardware(HardwareInterface):
                     ("encoder_dropout", False),
                     ("latency_cycles", 0),
                     ("torque_scale", 1.0),
+                    ("bus_delay", 0.0),
                 )
                 if getattr(p, k) != default
             )

@@ -191,3 +191,21 @@ def test_queued_goals_run_back_to_back(dyn) -> None:
     q = np.array([e[1] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
     np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+
+
+def test_a_stop_repeated_every_period_still_stops(dyn) -> None:
+    """A watchdog that fires every period must not restart (and so freeze) the stop."""
+    ctl, _ = make(dyn)
+    a, _ = adept_from_home(dyn)
+    goal = ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, 0.5 * a.duration, [])
+    assert np.abs(ctl.desired[1]).max() > 1.0  # moving fast
+    q_at_stop = ctl.desired[0].copy()
+    for _ in range(400):
+        t += DT
+        ctl.stop(t, "watchdog")
+        ctl.step(t)
+    assert goal.code is ResultCode.STOPPED
+    assert ctl.mode is Mode.IDLE
+    assert np.abs(ctl.desired[1]).max() < 1e-6
+    assert np.abs(ctl.desired[0] - q_at_stop).max() > 1e-3  # it decelerated over a distance

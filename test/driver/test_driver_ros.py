@@ -261,6 +261,8 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     client = driver(hardware={"fidelity": "servo"})
     a, b = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
+    # a first call matches the service's reply path (DDS discovery): the timed call is fast
+    assert client.call(client.stop).success  # at rest: nothing to stop, harmless
     # start 0.5 s from now, so the stop can be timed at the fastest instant of the move
     k_peak = int(np.argmax(np.abs(b.samples.qd).max(axis=1)))
     start = client.node.get_clock().now().nanoseconds * 1e-9 + 0.5
@@ -301,6 +303,8 @@ def _set_hw_param(node, name: str, value) -> None:
     pv = ParameterValue()
     if isinstance(value, bool):
         pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
     else:
         pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, int(value)
     req = SetParameters.Request(parameters=[Parameter(name=f"hardware.{name}", value=pv)])
@@ -316,10 +320,7 @@ def _set_hw_param(node, name: str, value) -> None:
     ],
 )
 def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, words) -> None:
-    # Faults are injected through set_parameters, whose /parameter_events publication can
-    # block the driver process for ~0.3 s (a reliable DDS write holding the GIL): keep the
-    # loop watchdog (tested on its own) out of the way, this test is about the faults.
-    client = driver(hardware={"fidelity": "servo"}, driver_params={"max_period": 2.0})
+    client = driver(hardware={"fidelity": "servo"})
     a, _ = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
     # a slower move (20 m/s²) leaves time for the fault to hit it in motion
@@ -410,17 +411,29 @@ def test_state_node_rejects_nan_and_publishes_dgm(ros_process, ros_node, tmp_pat
 
 
 def test_missed_deadlines_stop_the_robot(driver, dyn) -> None:
-    """The loop watchdog: a period longer than max_period stops the motion and says why."""
+    """The loop watchdog: periods longer than max_period stop the motion and say why.
+
+    A slow fieldbus is injected (the mock's reads block 5 ms); once it is fast again, a reset
+    and a new goal work.
+    """
     client = driver(
-        hardware={"fidelity": "ideal"}, driver_params={"max_period": 0.00105}, with_state=False
+        hardware={"fidelity": "ideal"}, driver_params={"max_period": 0.003}, with_state=False
     )
     slow = plan_move(
         dyn.config,
         np.r_[dyn.kin.home_pose[:3], 0.0],
         PICK,
-        MoveOptions(law=Law.TIME_OPTIMAL, a_max=5.0),
+        MoveOptions(law=Law.TIME_OPTIMAL, a_max=1.0),
         dynamics=dyn,
     )
-    res = client.result(client.send(trajectory_msg(slow.samples)), timeout=30)
+    _set_hw_param(client.node, "bus_delay", 0.0)  # first call: discovery of its reply path
+    handle = client.send(trajectory_msg(slow.samples))
+    time.sleep(0.1)
+    _set_hw_param(client.node, "bus_delay", 0.005)
+    res = client.result(handle, timeout=30)
+    assert slow.duration > 0.6  # the fault came in motion
     assert res.error_code == ResultCode.STOPPED
     assert "missed its deadline" in res.error_string
+    _set_hw_param(client.node, "bus_delay", 0.0)
+    assert client.call(client.enable).success
+    assert client.call(client.home).success
