@@ -4,11 +4,12 @@ Runs the installed ``driver`` (servo mock) and ``state`` executables as a user w
 process, a client that cycles the Adept cycle back to back (queued goals). Rows:
 - loop period p50/p99/max, period error p99 and overruns over the run (target: p99 error ≤ 0.3 ms,
   no overrun in a 60 s run), from the driver's /diagnostics;
-- latency from a joint_states message to its tcp_pose, measured on arrival here (p50/p99,
-  target p99 ≤ 2 ms);
-- servo following error in motion and at the stop points (the ends of the moves, at pick and
-  place) on the Adept cycle at 150 m/s² (thesis prototype: 0.18 deg and 0.03 deg; target ≤ 0.2
-  and ≤ 0.03 deg).
+- latency from a joint_states message to its tcp_pose: the middleware's reception times of
+  both in this process (p50/p99, target p99 ≤ 2 ms);
+- servo following error in motion (the driver's own |desired − measured| at every period) and
+  at the stop points (|planned − measured| at the joint states within 2 ms of the moves' ends,
+  the plan taken at each state's stamp) on the Adept cycle at 150 m/s² (thesis prototype:
+  0.18 deg and 0.03 deg; target ≤ 0.2 and ≤ 0.03 deg).
 
 Usage: ``python bench/bench_driver.py [--seconds 60]``.
 """
@@ -26,7 +27,10 @@ from benchlib import report
 from diagnostic_msgs.msg import DiagnosticArray
 
 from par4_driver.config import load_robot_config
+from par4_driver.control import execution_limits
 from par4_driver.dynamics import Dynamics
+from par4_driver.execution import JOINT_NAMES as JOINTS
+from par4_driver.execution import plan_from_points
 from par4_planner.cycle import MoveOptions, plan_move
 from par4_planner.tools.client import StackClient, start_node, stop_node
 from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
@@ -93,21 +97,32 @@ def main() -> int:
     # back to back there is no dwell, so this is the error at the instant of zero speed
     js_t = np.array([s for _, s, _ in client.joint_states])
     js_q = np.array(
-        [
-            [m.position[m.name.index(n)] for n in ("joint_1", "joint_2", "joint_3", "joint_4")]
-            for _, _, m in client.joint_states
-        ]
+        [[m.position[m.name.index(n)] for n in JOINTS] for _, _, m in client.joint_states]
+    )
+    # The planned position at each joint state's stamp (the hardware read time), exactly: a
+    # joint state 1 ms off the stop instant is ~0.03 deg away from the stop point at 1000
+    # rad/s², as much as the target itself.
+    plan = plan_from_points(
+        list(JOINTS),
+        cycle.t.tolist(),
+        cycle.q.tolist(),
+        cycle.qd.tolist(),
+        cycle.qdd.tolist(),
+        [],
+        execution_limits(config),
     )
     stop_err = []
     for s0, r in zip(starts, results, strict=False):
         if r.error_code != 0:
             continue  # a rejected cycle did not move
-        for t_rel, q_goal in ((go.duration, go.samples.q[-1]), (cycle.t[-1], back.samples.q[-1])):
-            k = int(np.argmin(np.abs(js_t - (s0 + t_rel))))
-            if abs(js_t[k] - (s0 + t_rel)) <= 0.002:  # a joint state within 2 ms of the stop
-                stop_err.append(np.abs(js_q[k] - q_goal).max())
+        for t_rel in (go.duration, cycle.t[-1]):
+            near = np.flatnonzero(np.abs(js_t - (s0 + t_rel)) <= 0.002)  # within 2 ms
+            if near.size:
+                q_plan = plan.sample(js_t[near] - s0)[0]
+                stop_err.append(np.abs(js_q[near] - q_plan).max())
     stop_err = np.array(stop_err)
-    # latency: arrival of tcp_pose minus arrival of the joint_states with the same stamp
+    # latency: reception of tcp_pose minus reception of the joint_states with the same stamp,
+    # both as the middleware here saw them (not when this busy client ran its callbacks)
     js_arrival = {round(s, 9): a for a, s, _ in client.joint_states}
     lat = np.array(
         [a - js_arrival[round(s, 9)] for a, s, _ in client.poses if round(s, 9) in js_arrival]

@@ -108,11 +108,13 @@ class StackClient:
     def _stamp(msg) -> float:
         return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
-    def _on_js(self, msg: JointState) -> None:
-        self.joint_states.append((time.monotonic(), self._stamp(msg), msg))
+    # Arrival = the middleware's reception time (rmw ``received_timestamp``, system clock [s]):
+    # unlike the callback's own clock it does not include this client's executor backlog.
+    def _on_js(self, msg: JointState, info) -> None:
+        self.joint_states.append((info["received_timestamp"] * 1e-9, self._stamp(msg), msg))
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.poses.append((time.monotonic(), self._stamp(msg), msg))
+    def _on_pose(self, msg: PoseStamped, info) -> None:
+        self.poses.append((info["received_timestamp"] * 1e-9, self._stamp(msg), msg))
 
     def now(self) -> float:
         """ROS time [s]."""
