@@ -12,6 +12,8 @@ par4_driver:
       fidelity: servo                # mock: ideal (state = command) | servo (PID + dynamics)
       model_mismatch: 0.05           # mock servo: plant inertias/masses = model x 1.05
       noise_std: 0.0                 # mock: encoder noise [rad]
+      # run-time faults (ros2 param set): stall_axis (1..4), encoder_dropout, latency_cycles,
+      # torque_scale (0, 1], bus_delay [s] (each read blocks: missed loop deadlines)
     path_tolerance: 0.05             # default |desired - actual| while moving [rad]
     goal_tolerance: 0.005            # default |desired - actual| at the end [rad]
     goal_time_tolerance: 0.5         # [s] allowed after the end to reach goal_tolerance
@@ -28,7 +30,7 @@ par4_driver:
     home_jerk: 500.0                 # [rad/s^3]
     home_pose: [0.0, 0.0, -0.625, 0.0]  # home (x, y, z [m], tool yaw [rad])
     outputs: [vacuum]                # digital outputs a goal may switch
-    realtime_priority: 50            # SCHED_FIFO priority of the loop thread (0 = normal; needs root/CAP_SYS_NICE)
+    realtime_priority: 50            # SCHED_FIFO priority of the loop process (0 = normal; needs root/CAP_SYS_NICE)
 par4_state:
   ros__parameters:
     robot_config: ""
