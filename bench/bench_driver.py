@@ -4,8 +4,9 @@ Runs the installed ``driver`` (servo mock) and ``state`` executables as a user w
 process, a client that cycles the Adept cycle back to back (queued goals). Rows:
 - loop period p50/p99/max, period error p99 and overruns over the run (target: p99 error ≤ 0.3 ms,
   no overrun in a 60 s run), from the driver's /diagnostics;
-- latency from a joint_states message to its tcp_pose: the middleware's reception times of
-  both in this process (p50/p99, target p99 ≤ 2 ms);
+- latency from a joint_states message to its tcp_pose: the tcp_pose's reception here minus the
+  joint_states' publication by the driver, as the middleware timestamps them (p50/p99, target
+  p99 ≤ 2 ms);
 - servo following error in motion (the driver's own |desired − measured| at every period) and
   at the stop points (|planned − measured| at the joint states within 2 ms of the moves' ends,
   the plan taken at each state's stamp) on the Adept cycle at 150 m/s² (thesis prototype:
@@ -91,6 +92,10 @@ def main() -> int:
         for p in reversed(procs):
             stop_node(p)
 
+    for p in procs:  # what the driver and the state node had to say about bad goals or input
+        for line in p.lines:  # type: ignore[attr-defined]
+            if "rejected" in line or "ERROR" in line:
+                print("  node:", line.rstrip())
     codes = [r.error_code for r in results]
     in_motion = max(max(r.max_following_error) for r in results if r.max_following_error)
     # stop points: |planned − measured| at each move's end, where the path stops (pick, place);
@@ -121,12 +126,11 @@ def main() -> int:
                 q_plan = plan.sample(js_t[near] - s0)[0]
                 stop_err.append(np.abs(js_q[near] - q_plan).max())
     stop_err = np.array(stop_err)
-    # latency: reception of tcp_pose minus reception of the joint_states with the same stamp,
-    # both as the middleware here saw them (not when this busy client ran its callbacks)
-    js_arrival = {round(s, 9): a for a, s, _ in client.joint_states}
-    lat = np.array(
-        [a - js_arrival[round(s, 9)] for a, s, _ in client.poses if round(s, 9) in js_arrival]
-    )
+    # latency: reception of tcp_pose here minus publication of the joint_states with the same
+    # stamp (the middleware's source and reception times: not when this busy client ran its
+    # callbacks); it includes both DDS hops and the state node's work
+    published = client.js_published
+    lat = np.array([a - published[s] for a, s, _ in client.poses if s in published])
     loop = latest_loop_stats(diags)
     idle_rows = [
         ["holding: loop period p99 ms", idle.get("period_p99_ms"), 1.0, "1 kHz", "", ""],

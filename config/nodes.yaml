@@ -38,3 +38,5 @@ par4_state:
     frame_id: par4_base
     marker_rate: 30.0                # robot_markers [Hz]
     diagnostics_rate: 1.0            # [Hz]
+    realtime_priority: 0             # SCHED_FIFO priority of the whole state process, e.g. 40
+                                     # (below the driver's loop); 0 = normal scheduling

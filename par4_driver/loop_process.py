@@ -48,6 +48,7 @@ import numpy as np
 
 from .errors import Par4Error
 from .execution import GoalRejected, JointTrajectoryPlan, ResultCode
+from .realtime import set_realtime_priority
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
 
@@ -270,7 +271,9 @@ class _Loop:
         msg = self.ctl.enable(now)
         self.stats = LoopStats(self.period)
         self.active = True
-        self.log("info", f"control loop: {self._realtime_priority()}")
+        self.log(
+            "info", f"control loop: {set_realtime_priority(int(self.spec.realtime_priority))}"
+        )
         return msg
 
     def _finish_deferred(self, now: float) -> None:
@@ -299,16 +302,6 @@ class _Loop:
             self.cmd.send(reply)
 
     # ---- loop ------------------------------------------------------------------------------
-
-    def _realtime_priority(self) -> str:
-        prio = int(self.spec.realtime_priority)
-        if prio <= 0:
-            return "normal scheduling (realtime_priority = 0)"
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-        except (PermissionError, OSError) as err:
-            return f"normal scheduling (SCHED_FIFO {prio} refused: {err.strerror})"
-        return f"SCHED_FIFO priority {prio}"
 
     def log(self, level: str, text: str) -> None:
         self.events.put(("log", level, _short(text)))

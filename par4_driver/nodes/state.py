@@ -28,6 +28,7 @@ from ..conversions import pose_stamped, yaw_quaternion
 from ..errors import KinematicsError
 from ..execution import JOINT_NAMES
 from ..kinematics import Kinematics
+from ..realtime import set_realtime_priority
 from ..singularity import singularity_margins
 
 __all__ = ["StateNode", "main"]
@@ -43,6 +44,7 @@ class StateNode(Node):
         self.declare_parameter("frame_id", "par4_base")
         self.declare_parameter("marker_rate", 30.0)
         self.declare_parameter("diagnostics_rate", 1.0)
+        self.declare_parameter("realtime_priority", 0)
         path = self.get_parameter("robot_config").value or str(default_config_path())
         self.config = load_robot_config(Path(path))
         self.kin = Kinematics(self.config)
@@ -65,7 +67,16 @@ class StateNode(Node):
         )
         self.create_timer(1.0 / self.get_parameter("marker_rate").value, self._publish_markers)
         self.create_timer(1.0 / self.get_parameter("diagnostics_rate").value, self._publish_diag)
-        self.get_logger().info(f"state node ready: robot '{self.config.name}', frame {self.frame}")
+        # Opt-in (e.g. 40: below the control loop's 50, above everything else): a joint state
+        # becomes a pose as it arrives, not when a busy machine gets round to it. On this 2-core
+        # machine it cut the joint_states → tcp_pose p99 from ~10 to ~3 ms but starved the
+        # normal-priority clients (late goals), so it is off by default.
+        sched = set_realtime_priority(
+            int(self.get_parameter("realtime_priority").value), whole_process=True
+        )
+        self.get_logger().info(
+            f"state node ready: robot '{self.config.name}', frame {self.frame}, {sched}"
+        )
 
     def _reject(self, why: str) -> None:
         self.rejected += 1

@@ -93,6 +93,7 @@ class StackClient:
         self.action = ActionClient(self.node, ExecuteTrajectory, "execute_trajectory")
         self.joint_states: list[tuple[float, float, JointState]] = []  # (arrival, stamp, msg)
         self.poses: list[tuple[float, float, PoseStamped]] = []
+        self.js_published: dict[float, float] = {}  # header stamp -> publication time [s]
         # best effort: a recorder must never make the driver wait for acknowledgements
         self.node.create_subscription(
             JointState, "joint_states", self._on_js, qos_profile_sensor_data
@@ -110,8 +111,10 @@ class StackClient:
 
     # Arrival = the middleware's reception time (rmw ``received_timestamp``, system clock [s]):
     # unlike the callback's own clock it does not include this client's executor backlog.
+    # For joint states the publication time (``source_timestamp``) is kept as well.
     def _on_js(self, msg: JointState, info) -> None:
         self.joint_states.append((info["received_timestamp"] * 1e-9, self._stamp(msg), msg))
+        self.js_published[self._stamp(msg)] = info["source_timestamp"] * 1e-9
 
     def _on_pose(self, msg: PoseStamped, info) -> None:
         self.poses.append((info["received_timestamp"] * 1e-9, self._stamp(msg), msg))
