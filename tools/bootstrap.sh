@@ -5,7 +5,7 @@
 # Idempotent: each step writes a stamp (a hash of its inputs) and is skipped when the stamp matches.
 # Environment:
 #   PAR4_ROS=auto|pip|system   where ROS comes from (auto: /opt/ros/jazzy if present, else PyPI wheels)
-#   PAR4_PYTHON=python3.X      interpreter for the pip path (default: first of python3, python3.13..3.11
+#   PAR4_PYTHON=python3.X      interpreter for the pip path (default: first of python3, python3.13..3.10
 #                              that is a supported version)
 set -euo pipefail
 
@@ -36,19 +36,19 @@ if [[ "$mode" == auto ]]; then
 fi
 [[ "$mode" == pip || "$mode" == system ]] || die "PAR4_ROS must be auto, pip or system (got '$mode')."
 
-# 3.11-3.13: the ROS wheels exist for 3.10 too, but the pinned numpy 2.4, pillow and rosbags'
-# apsw need >= 3.11 (checked with pip --dry-run on CPython 3.10.13).
-supported() { "$1" -c 'import sys; sys.exit(not ((3, 11) <= sys.version_info[:2] <= (3, 13)))' 2>/dev/null; }
+# CPython 3.10-3.13 (the ROS Jazzy wheels' range); on 3.10 a few packages carry their own pins
+# (environment markers in tools/constraints.txt: numpy 2.4, pillow 13, ... need >= 3.11).
+supported() { "$1" -c 'import sys; sys.exit(not ((3, 10) <= sys.version_info[:2] <= (3, 13)))' 2>/dev/null; }
 if [[ "$mode" == system ]]; then
     set +u; source /opt/ros/jazzy/setup.bash; set -u
     PY=/usr/bin/python3
-    supported "$PY" || die "/opt/ros/jazzy is present but $PY is not CPython 3.11-3.13."
+    supported "$PY" || die "/opt/ros/jazzy is present but $PY is not CPython 3.10-3.13."
 else
     PY=""
-    for cand in ${PAR4_PYTHON:-} python3 python3.13 python3.12 python3.11; do
+    for cand in ${PAR4_PYTHON:-} python3 python3.13 python3.12 python3.11 python3.10; do
         if command -v "$cand" >/dev/null && supported "$cand"; then PY="$("$cand" -c 'import sys; print(sys.executable)')"; break; fi
     done
-    [[ -n "$PY" ]] || die "no supported Python found: need CPython 3.11-3.13 (set PAR4_PYTHON; 3.10 cannot install the pinned numpy/pillow/apsw)."
+    [[ -n "$PY" ]] || die "no supported Python found: need CPython 3.10-3.13 (set PAR4_PYTHON=python3.X)."
 fi
 pyver=$("$PY" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
 
