@@ -45,6 +45,10 @@ if [[ "$mode" == system ]]; then
     supported "$PY" || die "/opt/ros/jazzy is present but $PY is not CPython 3.10-3.13."
 else
     PY=""
+    if [[ -n "${PAR4_PYTHON:-}" ]]; then  # asked for: that one or a clear refusal, no fallback
+        "$PAR4_PYTHON" -c 'import sys' 2>/dev/null || die "PAR4_PYTHON=$PAR4_PYTHON does not run."
+        supported "$PAR4_PYTHON" || die "PAR4_PYTHON=$PAR4_PYTHON is not CPython 3.10-3.13."
+    fi
     for cand in ${PAR4_PYTHON:-} python3 python3.13 python3.12 python3.11 python3.10; do
         if command -v "$cand" >/dev/null && supported "$cand"; then PY="$("$cand" -c 'import sys; print(sys.executable)')"; break; fi
     done
