@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import signal
 import time
 
 import numpy as np
@@ -11,6 +13,7 @@ from driver_helpers import (
     JOINTS,
     PICK,
     PLACE,
+    DriverClient,
     adept_from_home,
     home_joints,
     output,
@@ -96,6 +99,29 @@ def test_lifecycle_transitions(ros_process, ros_node, tmp_path) -> None:
         n = len(states)
         wait_until(lambda: len(states) > n + 20, 10, "joint_states after re-activation")
         assert proc.proc.poll() is None, proc.output
+
+
+def test_a_dead_loop_process_is_reported_and_work_refused(
+    ros_process, ros_node, tmp_path, dyn
+) -> None:
+    """The control loop process dies (killed): the node says so, keeps running, refuses work."""
+    pf = params_file(tmp_path, {"auto_start": True}, {"fidelity": "ideal"})
+    proc = ros_process("driver", params_file=pf, ready=r"active: control loop running")
+    pid = int(proc.wait_for_output(r"control loop process (\d+)", 5).group(1))
+    node = ros_node("dead_loop_test")
+    client = DriverClient(node)
+    with spinning(node):
+        client.wait_ready()
+        os.kill(pid, signal.SIGKILL)
+        proc.wait_for_output(r"control loop process exited unexpectedly \(code -9\)", 10)
+        a, _ = adept_from_home(dyn)
+        res = client.result(client.send(trajectory_msg(a.samples)))
+        assert res.error_code == ResultCode.HARDWARE_ERROR
+        assert "not running" in res.error_string
+        stop = client.call(client.stop)
+        assert not stop.success
+        assert "not running" in stop.message
+        assert proc.proc.poll() is None  # the node itself is alive
 
 
 def test_unknown_plugin_fails_configure_with_names(ros_process, tmp_path) -> None:
