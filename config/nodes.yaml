@@ -19,6 +19,8 @@ par4_driver:
     goal_time_tolerance: 0.5         # [s] allowed after the end to reach goal_tolerance
     start_tolerance: 0.01            # first point vs current position at rest [rad]
     blend_time: 0.05                 # splice fade-out of a preempting goal [s]
+    queue_slip: 0.02                 # a queued goal due < this before the running one ends waits
+                                     # for its end (schedule slips) instead of preempting it [s]
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
     max_overruns_per_s: 500          # watchdog: more overruns (> 1.5 periods) in 1 s stop it

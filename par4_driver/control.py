@@ -62,6 +62,10 @@ class ControllerParams:
     goal_time_tolerance: float = 0.5  # [s] after the end to reach goal_tolerance
     start_tolerance: float = 0.01  # first point vs current position when at rest [rad]
     blend_time: float = 0.05  # splice correction fade-out [s]
+    # a queued goal due less than this before the running trajectory ends waits for its end (the
+    # schedule slips) instead of preempting it: a late period or a slipped start upstream must
+    # not turn back-to-back cycles into preemptions [s]
+    queue_slip: float = 0.02
     following_error_limit: float = 0.1  # watchdog: any |desired − actual| beyond → stop [rad]
     stop_velocity: float = 54.9
     stop_acceleration: float = 1000.0
@@ -342,7 +346,8 @@ class Controller:
 
     def _advance(self, now: float) -> None:
         pending = self.pending
-        if pending is not None and now >= pending.plan.start - 1e-9:
+        due = pending is not None and now >= pending.plan.start - 1e-9
+        if due and not self._finish_first(now):
             self.pending = None
             # A late loop period must not skip the start of a queued goal (that would be a jump
             # from where the previous goal left the robot): the schedule slips instead.
@@ -387,6 +392,14 @@ class Controller:
             if self.mode is Mode.STOPPING:
                 self.mode = Mode.IDLE if not self.reason.startswith("fault") else Mode.FAULT
                 self._finish_stopped_goal()
+
+    def _finish_first(self, now: float) -> bool:
+        """True while a due queued goal should let the running trajectory end (``queue_slip``)."""
+        m = self.motion
+        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
+            return False
+        remaining = m.plan.start + m.plan.duration - now
+        return 2 * self.params.period < remaining <= self.params.queue_slip
 
     def _end_of_trajectory(self, now: float) -> None:
         goal, m = self.goal, self.motion

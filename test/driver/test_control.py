@@ -209,3 +209,27 @@ def test_a_stop_repeated_every_period_still_stops(dyn) -> None:
     assert ctl.mode is Mode.IDLE
     assert np.abs(ctl.desired[1]).max() < 1e-6
     assert np.abs(ctl.desired[0] - q_at_stop).max() > 1e-3  # it decelerated over a distance
+
+
+@pytest.mark.parametrize("early", [0.005, 0.015])
+def test_a_queued_goal_due_just_before_the_end_waits_for_it(dyn, early) -> None:
+    """A schedule that slipped a few ms (late period, late start) must not become a preemption."""
+    ctl, _ = make(dyn, "ideal")
+    a, _ = adept_from_home(dyn)
+    go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+    back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+    log: list = []
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.02, log)
+    start = t + 0.01
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration - early), t)
+    assert early < ctl.params.queue_slip
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    # it slipped to g1's end (the usual hand-over window: up to two periods before it)
+    assert g2.plan.start >= start + go.duration - 2 * DT - 1e-9
+    q = np.array([e[1] for e in log])
+    qd = np.array([e[2] for e in log])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
