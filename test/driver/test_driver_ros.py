@@ -285,8 +285,11 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
 
 def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     client = driver(hardware={"fidelity": "servo"})
-    a, b = adept_from_home(dyn)
+    a, _ = adept_from_home(dyn)
     client.result(client.send(trajectory_msg(a.samples)))
+    # at 50 m/s² the move lasts ~0.2 s: a service call that a loaded test machine delivers tens
+    # of ms late still finds it at speed (several rad/s)
+    b = plan_move(dyn.config, PICK, PLACE, MoveOptions(a_max=50.0), dynamics=dyn)
     # a first call matches the service's reply path (DDS discovery): the timed call is fast
     assert client.call(client.stop).success  # at rest: nothing to stop, harmless
     # start 0.5 s from now, so the stop can be timed at the fastest instant of the move
