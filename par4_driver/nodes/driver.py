@@ -16,6 +16,7 @@ cleanup and shutdown stop the robot and end it.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.time import Time
@@ -169,15 +170,22 @@ class DriverNode(LifecycleNode):
             self.create_service(Trigger, "~/stop", self._on_stop, callback_group=self._group),
             self.create_service(Trigger, "~/home", self._on_home, callback_group=self._group),
         ]
+        # one at a time, in arrival order (a reentrant group could run two messages at once)
         self.sub = self.create_subscription(
-            JointTrajectory, "joint_trajectory", self._on_topic, 10, callback_group=self._group
+            JointTrajectory,
+            "joint_trajectory",
+            self._on_topic,
+            10,
+            callback_group=MutuallyExclusiveCallbackGroup(),
         )
+        self._submitted: dict[int, tuple[object, object]] = {}
+        self._submitted_lock = threading.Lock()
         self.action = ActionServer(
             self,
             ExecuteTrajectory,
             "execute_trajectory",
             execute_callback=self._execute,
-            goal_callback=lambda _g: GoalResponse.ACCEPT,
+            goal_callback=self._on_goal,
             cancel_callback=lambda _g: CancelResponse.ACCEPT,
             callback_group=self._group,
         )
@@ -300,13 +308,31 @@ class DriverNode(LifecycleNode):
         except GoalRejected as err:
             self.get_logger().warning(f"joint_trajectory rejected ({err.code.name}): {err}")
 
-    def _execute(self, handle):
-        req = handle.request
-        result = ExecuteTrajectory.Result()
+    def _on_goal(self, request: ExecuteTrajectory.Goal) -> GoalResponse:
+        """Validate the goal and hand it to the loop *before* answering the client.
+
+        The execute callbacks run on several executor threads in any order; submitting here, while
+        the client still waits for the acceptance, keeps goals in the order they were sent (a
+        client that queues cycle n + 1 right after cycle n was accepted relies on it). Every goal
+        is accepted; a rejection is reported by ``_execute`` as an aborted goal with its code.
+        """
         try:
-            plan, now = self._plan(req.trajectory, req.outputs, req)
-            goal = self._submit(plan, now)
+            plan, now = self._plan(request.trajectory, request.outputs, request)
+            outcome: object = self._submit(plan, now)
         except GoalRejected as err:
+            outcome = err
+        with self._submitted_lock:
+            self._submitted[id(request)] = (request, outcome)  # the handle keeps this request
+        return GoalResponse.ACCEPT
+
+    def _execute(self, handle):
+        result = ExecuteTrajectory.Result()
+        with self._submitted_lock:
+            _, goal = self._submitted.pop(id(handle.request), (None, None))
+        if goal is None:
+            goal = GoalRejected(ResultCode.INVALID_GOAL, "goal was never submitted")
+        if isinstance(goal, GoalRejected):
+            err = goal
             self.get_logger().warning(f"goal rejected ({err.code.name}): {err}")
             result.error_code, result.error_string = int(err.code), str(err)
             handle.abort()
