@@ -46,6 +46,19 @@ def latest_loop_stats(diags: list[DiagnosticArray]) -> dict[str, float]:
     return {}
 
 
+def period_error_row(label: str, stats: dict[str, float]) -> list:
+    """Table row: p99 |period − 1 ms| against the 0.3 ms target (missing figures fail)."""
+    value = stats.get("period_error_p99_ms")
+    ok = value is not None and value <= 0.3
+    return [label, value, "", "", "<= 0.3", "PASS" if ok else "FAIL"]
+
+
+def overruns_row(label: str, stats: dict[str, float]) -> list:
+    """Table row: overruns (periods > 1.5 × nominal) against zero (missing figures fail)."""
+    value = stats.get("overruns")
+    return [label, value, 0, "", "0", "PASS" if value == 0 else "FAIL"]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -134,22 +147,8 @@ def main() -> int:
     loop = latest_loop_stats(diags)
     idle_rows = [
         ["holding: loop period p99 ms", idle.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
-        [
-            "holding: loop period error p99 ms",
-            idle.get("period_error_p99_ms"),
-            "",
-            "",
-            "<= 0.3",
-            "PASS" if idle.get("period_error_p99_ms", 9) <= 0.3 else "FAIL",
-        ],
-        [
-            "holding: loop overruns",
-            idle.get("overruns"),
-            0,
-            "",
-            "0",
-            "PASS" if idle.get("overruns", 1) == 0 else "FAIL",
-        ],
+        period_error_row("holding: loop period error p99 ms", idle),
+        overruns_row("holding: loop overruns", idle),
     ]
     rows = [
         [
@@ -163,22 +162,8 @@ def main() -> int:
         ["loop period p50 ms", loop.get("period_p50_ms"), 1.0, "1 kHz", "", ""],
         ["loop period p99 ms", loop.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
         ["loop period max ms", loop.get("period_max_ms"), 1.0, "1 kHz", "", ""],
-        [
-            "loop period error p99 ms (last 2 s)",
-            loop.get("period_error_p99_ms"),
-            "",
-            "",
-            "<= 0.3",
-            "PASS" if loop.get("period_error_p99_ms", 9) <= 0.3 else "FAIL",
-        ],
-        [
-            "cycling: loop overruns (> 1.5 periods), whole run",
-            loop.get("overruns"),
-            0,
-            "",
-            "0",
-            "PASS" if loop.get("overruns", 1) == 0 else "FAIL",
-        ],
+        period_error_row("loop period error p99 ms (last 2 s)", loop),
+        overruns_row("cycling: loop overruns (> 1.5 periods), whole run", loop),
         [
             "joint_states -> tcp_pose latency p50 ms",
             float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),

@@ -40,6 +40,7 @@ from par4_driver.kinematics import Kinematics
 
 from .paths import CompositePath
 from .timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
+from .trajectory import resolve_joints
 
 __all__ = ["PathConstraints", "ToppLimits", "time_optimal_law"]
 
@@ -306,12 +307,7 @@ class PathConstraints:
             X1 = np.column_stack([e.dp, e.dtheta])
             Xd = X1 * v[:, None]
             Xdd = X1 * a[:, None] + np.column_stack([e.ddp, e.ddtheta]) * v2[:, None]
-            kin = self.dyn.kin
-            q = kin.joints_from_pose(X, check_limits=False)
-            qd, qdd, Jx, jq = kin.joint_motion(X, q, Xd, Xdd)
-            tau = self.dyn.torques(
-                X, Xd, Xdd, q, qd, qdd, payload=self.payload, jacobians=(Jx, jq)
-            )
+            _, _, qdd, tau = resolve_joints(self.dyn, X, Xd, Xdd, payload=self.payload)
             rows = np.hstack([tau, qdd])
         rows = np.abs(rows) / interp(self.rows_lim)
         return {

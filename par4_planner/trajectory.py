@@ -21,7 +21,13 @@ from par4_driver.errors import PlanningError
 from .paths import CompositePath
 from .timelaws import TimeLaw
 
-__all__ = ["CartesianSamples", "PathTrajectory", "Trajectory", "TrajectorySamples"]
+__all__ = [
+    "CartesianSamples",
+    "PathTrajectory",
+    "Trajectory",
+    "TrajectorySamples",
+    "resolve_joints",
+]
 
 F64 = NDArray[np.float64]
 
@@ -105,13 +111,31 @@ class Trajectory:
         """
         t = self.times(period)
         c = self.cartesian(t)
-        kin = self.dynamics.kin
-        q = kin.joints_from_pose(c.X, check_limits=check_limits)
-        qd, qdd, Jx, jq = kin.joint_motion(c.X, q, c.Xd, c.Xdd)
-        tau = self.dynamics.torques(
-            c.X, c.Xd, c.Xdd, q, qd, qdd, payload=self.payload, jacobians=(Jx, jq)
+        q, qd, qdd, tau = resolve_joints(
+            self.dynamics, c.X, c.Xd, c.Xdd, payload=self.payload, check_limits=check_limits
         )
         return TrajectorySamples(t, c.X, c.Xd, c.Xdd, c.Xddd, q, qd, qdd, tau)
+
+
+def resolve_joints(
+    dynamics: Dynamics,
+    X: F64,
+    Xd: F64,
+    Xdd: F64,
+    *,
+    payload: Payload | None = None,
+    check_limits: bool = False,
+) -> tuple[F64, F64, F64, F64]:
+    """Joint q, q̇, q̈ and motor torques τ for Cartesian samples X, Ẋ, Ẍ (n, 4).
+
+    The vectorised IGM, q̇ and q̈ from the Jacobians (no finite differences), torques from the
+    dynamic model with ``payload``. Raises ``KinematicsError`` as ``joints_from_pose``.
+    """
+    kin = dynamics.kin
+    q = kin.joints_from_pose(X, check_limits=check_limits)
+    qd, qdd, Jx, jq = kin.joint_motion(X, q, Xd, Xdd)
+    tau = dynamics.torques(X, Xd, Xdd, q, qd, qdd, payload=payload, jacobians=(Jx, jq))
+    return q, qd, qdd, tau
 
 
 def _smoothstep(u: F64) -> tuple[F64, F64, F64, F64]:

@@ -170,8 +170,8 @@ def test_stalled_axis_trips_the_watchdog_and_reset_recovers(dyn) -> None:
     assert g.status is GoalStatus.SUCCEEDED, g.message
 
 
-def test_queued_goals_run_back_to_back(dyn) -> None:
-    """Goals stamped to start when the previous one ends: no gap, no preemption, no jump."""
+def _at_pick(dyn):
+    """An ideal controller holding at PICK, the two moves of a cycle, the log, t and a start."""
     ctl, _ = make(dyn, "ideal")
     a, _ = adept_from_home(dyn)
     go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
@@ -179,7 +179,12 @@ def test_queued_goals_run_back_to_back(dyn) -> None:
     log: list = []
     ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
     t = run(ctl, 0.0, a.duration + 0.02, log)
-    start = t + 0.01
+    return ctl, go, back, log, t, t + 0.01
+
+
+def test_queued_goals_run_back_to_back(dyn) -> None:
+    """Goals stamped to start when the previous one ends: no gap, no preemption, no jump."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
     g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
     assert ctl.goal is g1  # idle robot: g1 is active at once and holds until its start
     g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
@@ -214,14 +219,7 @@ def test_a_stop_repeated_every_period_still_stops(dyn) -> None:
 @pytest.mark.parametrize("early", [0.005, 0.015])
 def test_a_queued_goal_due_just_before_the_end_waits_for_it(dyn, early) -> None:
     """A schedule that slipped a few ms (late period, late start) must not become a preemption."""
-    ctl, _ = make(dyn, "ideal")
-    a, _ = adept_from_home(dyn)
-    go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
-    back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
-    log: list = []
-    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
-    t = run(ctl, 0.0, a.duration + 0.02, log)
-    start = t + 0.01
+    ctl, go, back, log, t, start = _at_pick(dyn)
     g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
     g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration - early), t)
     assert early < ctl.params.queue_slip
