@@ -112,10 +112,13 @@ def test_a_dead_loop_process_is_reported_and_work_refused(
     client = DriverClient(node)
     with spinning(node):
         client.wait_ready()
+        a, b = adept_from_home(dyn)
+        # a first goal works (and completes the DDS discovery of the action's reply paths)
+        res = client.result(client.send(trajectory_msg(a.samples)))
+        assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
         os.kill(pid, signal.SIGKILL)
         proc.wait_for_output(r"control loop process exited unexpectedly \(code -9\)", 10)
-        a, _ = adept_from_home(dyn)
-        res = client.result(client.send(trajectory_msg(a.samples)))
+        res = client.result(client.send(trajectory_msg(b.samples)))
         assert res.error_code == ResultCode.HARDWARE_ERROR
         assert "not running" in res.error_string
         stop = client.call(client.stop)
