@@ -11,6 +11,7 @@ watchdog; holding after a stop, ``reset`` returns to IDLE).
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass, field
 from enum import Enum
@@ -22,7 +23,9 @@ from par4_planner.ruckig_moves import AxisLimits, joint_move, stop_move
 
 from .config import RobotConfig
 from .dynamics import Dynamics
+from .errors import ConfigError
 from .execution import (
+    JOINT_NAMES,
     ExecutionLimits,
     GoalRejected,
     JointTrajectoryPlan,
@@ -30,8 +33,17 @@ from .execution import (
     SplicedTrajectory,
 )
 from .hardware.interface import HardwareInterface, JointCommand, ReturnType
+from .validation import MotionChecker
 
-__all__ = ["Controller", "ControllerParams", "Goal", "GoalStatus", "Mode", "execution_limits"]
+__all__ = [
+    "Controller",
+    "ControllerParams",
+    "Goal",
+    "GoalStatus",
+    "Mode",
+    "execution_limits",
+    "motion_checker",
+]
 
 F64 = NDArray[np.float64]
 
@@ -74,6 +86,47 @@ class ControllerParams:
     home_acceleration: float = 20.0
     home_jerk: float = 500.0
     outputs: tuple[str, ...] = ("vacuum",)
+    joint_names: tuple[str, ...] = JOINT_NAMES  # ROS names of chains 1..4 (messages)
+
+    #: (field, lower bound, bound included): every float must be finite and within its bound
+    _RULES = (
+        ("period", 1e-4, True),
+        ("path_tolerance", 0.0, False),
+        ("goal_tolerance", 0.0, False),
+        ("goal_time_tolerance", 0.0, True),
+        ("start_tolerance", 0.0, True),
+        ("blend_time", 0.0, False),
+        ("queue_slip", 0.0, True),
+        ("following_error_limit", 0.0, False),
+        ("stop_velocity", 0.0, False),
+        ("stop_acceleration", 0.0, False),
+        ("stop_jerk", 0.0, False),
+        ("home_velocity", 0.0, False),
+        ("home_acceleration", 0.0, False),
+        ("home_jerk", 0.0, False),
+    )
+
+    def __post_init__(self) -> None:
+        for name, low, inclusive in self._RULES:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ConfigError(f"{name} = {v!r}: must be a number")
+            ok = math.isfinite(v) and (v >= low if inclusive else v > low)
+            if not ok:
+                rule = f">= {low:g}" if inclusive else f"> {low:g}"
+                raise ConfigError(f"{name} = {v!r}: must be finite and {rule}")
+        if self.period > 0.1:
+            raise ConfigError(f"period = {self.period} s: at most 0.1 s (update_rate >= 10 Hz)")
+        if self.blend_time < self.period:
+            raise ConfigError(
+                f"blend_time = {self.blend_time} s: at least one period ({self.period} s)"
+            )
+        if len(self.joint_names) != 4 or len(set(self.joint_names)) != 4:
+            raise ConfigError(f"joint_names {list(self.joint_names)}: need 4 distinct names")
+        if not all(isinstance(n, str) and n for n in self.joint_names):
+            raise ConfigError(f"joint_names {list(self.joint_names)}: need non-empty strings")
+        if not all(isinstance(n, str) and n for n in self.outputs):
+            raise ConfigError(f"outputs {list(self.outputs)}: need non-empty strings")
 
 
 @dataclass
@@ -123,6 +176,21 @@ def execution_limits(config: RobotConfig) -> ExecutionLimits:
     )
 
 
+def motion_checker(
+    config: RobotConfig, params: ControllerParams, dyn: Dynamics | None = None
+) -> MotionChecker:
+    """The checker goals are held to, with the controller's own stop (node and loop share it)."""
+    dyn = dyn if dyn is not None else Dynamics(config)
+    lim = AxisLimits(params.stop_velocity, params.stop_acceleration, params.stop_jerk)
+
+    def stop(q: F64, qd: F64, qdd: F64):
+        return stop_move(q, qd, qdd, lim, dyn)
+
+    return MotionChecker(
+        config, execution_limits(config), params.period, params.joint_names, dyn, stop
+    )
+
+
 class Controller:
     """Executes goals on a hardware plugin; see the module docstring."""
 
@@ -137,6 +205,7 @@ class Controller:
         self.params = params
         self.dyn = Dynamics(config)
         self.limits = execution_limits(config)
+        self.checker = motion_checker(config, params, self.dyn)
         self.lock = threading.RLock()
         self.mode = Mode.DISABLED
         self.reason = ""
@@ -153,6 +222,16 @@ class Controller:
         self._goal_end_wait: float | None = None
         self.t_step = 0.0  # monotonic time of the latest step
         self._stop_reason = ""  # why the current controlled stop was started
+        self.read_ok = False  # the latest hardware read succeeded
+        self.faults: list[str] = []  # every fault reason, in order (the loop logs them)
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Apply new parameters at run time (same period and joint names)."""
+        with self.lock:
+            if params.period != self.params.period or params.outputs != self.params.outputs:
+                raise ConfigError("period and outputs take effect at the next configure")
+            self.params = params
+            self.checker = motion_checker(self.config, params, self.dyn)
 
     # ---- commands (any thread) ---------------------------------------------------------------
 
@@ -161,8 +240,8 @@ class Controller:
         with self.lock:
             if self.mode is Mode.FAULT:
                 return f"in fault ({self.reason}): call reset first"
-            if self.measured is None:
-                return "no joint state read yet"
+            if self.measured is None or not self.read_ok:
+                return f"no joint state from the hardware ({self.hw.error or 'not read yet'})"
             if self.mode is Mode.DISABLED:
                 self._hold_measured()
                 self.mode = Mode.IDLE
@@ -183,8 +262,20 @@ class Controller:
         with self.lock:
             if self.mode not in (Mode.FAULT, Mode.IDLE) or self.motion is not None:
                 return ""
-            if self.measured is None:
-                return "cannot reset: no joint state from the hardware"
+            recover = getattr(self.hw, "recover", None)
+            why = recover() if recover is not None else ""
+            if why:
+                return f"cannot reset: {why}"
+            rc, reading = self.hw.read(now)  # is the fault gone? read once more to know
+            if rc is not ReturnType.OK or reading is None:
+                self.read_ok = False
+                return f"cannot reset: hardware read fails ({self.hw.error or rc.value})"
+            self.measured = (reading.position, reading.velocity, reading.effort)
+            self.read_ok = True
+            try:
+                self.dyn.kin.pose_from_joints(self.measured[0])
+            except Exception as err:
+                return f"cannot reset: the measured joints do not assemble the robot ({err})"
             self._hold_measured()
             self.mode, self.reason = Mode.IDLE, ""
             self.max_following_error = 0.0
@@ -195,20 +286,26 @@ class Controller:
 
         A goal whose header.stamp lies in the future while another one executes takes over at
         its start time (the current goal runs until then): back-to-back cycles without gaps.
+        A plan that ``MotionChecker.check_plan`` has not passed is checked here first (the
+        driver node checks plans before they reach the loop).
 
         Raises:
             GoalRejected: NOT_ACTIVE, OLD_HEADER_TIMESTAMP, DISCONTINUOUS_START, LIMIT_VIOLATED.
         """
         with self.lock:
             if self.mode in (Mode.DISABLED, Mode.FAULT, Mode.STOPPING):
-                why = self.reason or "call enable"
+                why = self.reason or (
+                    "not enabled: call enable" if self.mode is Mode.DISABLED else "wait for it"
+                )
                 raise GoalRejected(ResultCode.NOT_ACTIVE, f"driver is {self.mode.value} ({why})")
-            if plan.start + plan.duration < now:
+            if not plan.start_now and plan.start + plan.duration < now:
                 raise GoalRejected(
                     ResultCode.OLD_HEADER_TIMESTAMP,
                     f"trajectory ended {now - plan.start - plan.duration:.3f} s ago "
                     "(header.stamp too old)",
                 )
+            if not plan.checked:
+                self.checker.check_plan(plan)
             # The loop may have run since the caller read the clock: splice at the time of the
             # desired state we hold, and start "now" trajectories from there (no skipped part).
             now = max(now, self.t_step)
@@ -228,13 +325,18 @@ class Controller:
             return goal
 
     def _activate(self, goal: Goal, now: float) -> None:
-        """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``)."""
+        """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``).
+
+        Whatever joins the robot's state to the plan is checked like the plan itself: the
+        lead-in to a first point later than t = 0, or the splice correction.
+        """
         plan = goal.plan
         q, qd, qdd = self.desired
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
         if plan.t[0] > 0 and plan.start >= now - 1e-9:
-            plan.prepend_state(q, qd, qdd)  # interpolate from where the robot is
+            plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
+            self.checker.check_lead_in(plan, qd)
         elif moving:
             splice = (q.copy(), qd.copy(), qdd.copy())
         else:
@@ -244,20 +346,15 @@ class Controller:
                 j = int(np.argmax(jump))
                 raise GoalRejected(
                     ResultCode.DISCONTINUOUS_START,
-                    f"first point is {jump[j]:.4f} rad from joint_{j + 1}'s current position "
-                    f"(start tolerance {self.params.start_tolerance} rad); start the "
-                    "trajectory at the current state or after t = 0",
+                    f"first point is {jump[j]:.4f} rad from {self.params.joint_names[j]}'s "
+                    f"current position (start tolerance {self.params.start_tolerance} rad); "
+                    "start the trajectory at the current state or after t = 0",
                 )
             # within tolerance (or started a little late): still blend, never step the set-point
             splice = (q.copy(), qd.copy(), qdd.copy())
         motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
-        peak = motion.peak_correction_acceleration()
-        if peak > self.limits.acceleration:
-            raise GoalRejected(
-                ResultCode.DISCONTINUOUS_START,
-                f"splicing needs {peak:.0f} rad/s^2 to join the motion in progress (limit "
-                f"{self.limits.acceleration:.0f}): the new trajectory starts too far away",
-            )
+        if splice is not None:
+            self._check_splice(motion, now, moving)
         m = self.motion
         prev = self.goal
         ended = m is None or (
@@ -282,10 +379,41 @@ class Controller:
         self._next_output = 0
         self._goal_end_wait = None
 
+    def _check_splice(self, motion: SplicedTrajectory, now: float, moving: bool) -> None:
+        """The spliced motion (plan + fading correction) over the blend: limits, and the full
+        check when the correction is not negligible (a hand-over at a trajectory's end joins
+        states that already agree)."""
+        peak = motion.peak_correction_acceleration()
+        if peak > self.limits.acceleration:
+            what = (
+                "to join the motion in progress"
+                if moving
+                else "to blend from the robot at rest into the trajectory's first point"
+            )
+            raise GoalRejected(
+                ResultCode.DISCONTINUOUS_START,
+                f"splicing needs {peak:.0f} rad/s^2 {what} (limit "
+                f"{self.limits.acceleration:.0f}): the new trajectory starts too far away",
+            )
+        dq, dqd, dqdd = (np.abs(d).max() for d in motion.delta)
+        if dq < 1e-5 and dqd < 1e-3 and dqdd < 1.0:
+            return  # a hand-over: the plan itself was checked
+        ts = now + np.append(np.arange(0.0, motion.blend, self.params.period), motion.blend)
+        q = np.empty((ts.size, 4))
+        qd, qdd = np.empty_like(q), np.empty_like(q)
+        for k, tk in enumerate(ts):
+            q[k], qd[k], qdd[k], _ = motion.sample(float(tk))
+        self.checker.check_samples(ts - motion.plan.start, q, qd, qdd, "the splice: ")
+
     def cancel(self, goal: Goal, now: float) -> None:
-        """Cancel a goal: controlled stop, then the goal ends CANCELED."""
+        """Cancel a goal: the active one by a controlled stop, a queued one at once (it never
+        starts); either ends CANCELED."""
         with self.lock:
-            if goal is self.goal and not goal.done.is_set():
+            if goal is self.pending and not goal.done.is_set():
+                self.pending = None
+                goal.cancel_requested = True
+                goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, "canceled before its start")
+            elif goal is self.goal and not goal.done.is_set():
                 goal.cancel_requested = True
                 self._start_stop(now, "goal canceled")
 
@@ -324,7 +452,8 @@ class Controller:
         with self.lock:
             self.t_step = now
             rc, reading = self.hw.read(now)
-            if rc is not ReturnType.OK or reading is None:
+            self.read_ok = rc is ReturnType.OK and reading is not None
+            if not self.read_ok:
                 self._fault(now, f"hardware read failed: {self.hw.error or rc.value}")
             else:
                 self.measured = (reading.position, reading.velocity, reading.effort)
@@ -431,8 +560,8 @@ class Controller:
             if self.mode is Mode.EXECUTING and np.any(err > tol):
                 j = int(np.argmax(err - tol))
                 msg = (
-                    f"joint_{j + 1} following error {err[j]:.4f} rad exceeds the path "
-                    f"tolerance {tol[j]:.4f} rad"
+                    f"{self.params.joint_names[j]} following error {err[j]:.4f} rad exceeds the "
+                    f"path tolerance {tol[j]:.4f} rad"
                 )
                 goal.finish(GoalStatus.ABORTED, ResultCode.PATH_TOLERANCE_VIOLATED, msg)
                 self._start_stop(now, msg)
@@ -447,7 +576,7 @@ class Controller:
                     goal.finish(
                         GoalStatus.ABORTED,
                         ResultCode.GOAL_TOLERANCE_VIOLATED,
-                        f"joint_{j + 1} error {err[j]:.5f} rad > goal tolerance "
+                        f"{self.params.joint_names[j]} error {err[j]:.5f} rad > goal tolerance "
                         f"{gtol[j]:.5f} rad after {goal.plan.goal_time_tolerance} s",
                     )
                     self._goal_end_wait = None
@@ -455,7 +584,7 @@ class Controller:
             j = int(np.argmax(err))
             self._fault(
                 now,
-                f"watchdog: joint_{j + 1} following error {err[j]:.4f} rad beyond "
+                f"watchdog: {self.params.joint_names[j]} following error {err[j]:.4f} rad beyond "
                 f"{self.params.following_error_limit} rad (stalled axis?)",
             )
 
@@ -517,6 +646,7 @@ class Controller:
         was_disabled = self.mode is Mode.DISABLED
         self.mode = Mode.FAULT
         self.reason = f"fault: {reason}"
+        self.faults.append(self.reason)
         if self.goal is not None and not self.goal.done.is_set():
             code = ResultCode.HARDWARE_ERROR if "hardware" in reason else ResultCode.STOPPED
             self.goal.finish(GoalStatus.ABORTED, code, self.reason)

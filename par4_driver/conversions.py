@@ -9,7 +9,15 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .execution import ExecutionLimits, JointTrajectoryPlan, plan_from_points
+from .execution import (
+    JOINT_NAMES,
+    ExecutionLimits,
+    GoalRejected,
+    JointTrajectoryPlan,
+    ResultCode,
+    plan_from_points,
+)
+from .validation import GoalBounds
 
 __all__ = [
     "duration_to_seconds",
@@ -57,9 +65,21 @@ def plan_from_msg(
     *,
     outputs=(),
     known_outputs=(),
+    names: tuple[str, ...] = JOINT_NAMES,
+    bounds: GoalBounds | None = None,
 ) -> JointTrajectoryPlan:
-    """Validate a JointTrajectory (+ timed outputs) into a plan; raises ``GoalRejected``."""
+    """Validate a JointTrajectory (+ timed outputs) into a plan; raises ``GoalRejected``.
+
+    The size caps are checked before the points are converted (a hostile goal costs nothing).
+    """
     pts = traj.points
+    bounds = bounds if bounds is not None else GoalBounds()
+    if len(pts) > bounds.max_points:
+        raise GoalRejected(
+            ResultCode.INVALID_GOAL,
+            f"{len(pts)} points: a goal has at most max_points = {bounds.max_points} (driver "
+            "parameter); split the motion into goals queued back to back",
+        )
     return plan_from_points(
         list(traj.joint_names),
         [duration_to_seconds(p.time_from_start) for p in pts],
@@ -70,6 +90,9 @@ def plan_from_msg(
         limits,
         outputs=[(duration_to_seconds(o.time_from_start), o.name, o.value) for o in outputs],
         known_outputs=tuple(known_outputs),
+        names=names,
+        max_points=bounds.max_points,
+        max_duration=bounds.max_duration,
     )
 
 

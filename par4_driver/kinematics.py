@@ -507,16 +507,17 @@ class Kinematics:
             f"within {self.dgm_max_iterations} iterations (singular or unassemblable)"
         )
 
-    def _dgm_batch(self, qb: F64, seed: ArrayLike | None) -> F64:
-        n = qb.shape[0]
-        if seed is None:
-            X = np.broadcast_to(self.home_pose, (n, 4)).copy()
-        else:
-            X, _ = _as_batch(seed, "seed")
-            X = np.broadcast_to(X, (n, 4)).copy()
+    def _newton_batch(self, qb: F64, X0: F64) -> tuple[F64, NDArray[np.bool_]]:
+        """Newton on the closure for every sample from seeds ``X0`` (n, 4); never raises.
+
+        Returns the poses and a mask of the samples that converged (closure within
+        ``dgm_tolerance``) *and* lie in the elbow-out working mode (J_q[i, i] < 0 for every
+        chain). A sample whose J_x became singular is reported as not converged.
+        """
+        X = np.array(X0, dtype=float, copy=True)
         A = self.arm_points(qb)
         l2 = self.l**2
-        active = np.ones(n, dtype=bool)
+        active = np.ones(qb.shape[0], dtype=bool)
         for _ in range(self.dgm_max_iterations):
             idx = np.flatnonzero(active)
             if idx.size == 0:
@@ -526,37 +527,84 @@ class Kinematics:
             F = np.einsum("nic,nic->ni", d, d) - l2
             done = np.max(np.abs(F), axis=1) / (2.0 * self.l) <= self.dgm_tolerance
             active[idx[done]] = False
-            if np.all(done):
-                break
             sel = ~done
+            if not np.any(sel):
+                break
             s, c = np.sin(Xa[sel, 3]), np.cos(Xa[sel, 3])
             ds = d[sel]
             Jx = np.empty((ds.shape[0], 4, 4))
             Jx[..., :3] = ds
             Jx[..., 3] = self.k * self.h * (-ds[..., 0] * c[:, None] - ds[..., 1] * s[:, None])
-            try:
-                step = np.linalg.solve(Jx, 0.5 * F[sel][..., None])[..., 0]
-            except np.linalg.LinAlgError as err:
-                raise KinematicsError("DGM batch: singular J_x during Newton iterations") from err
+            det = np.linalg.det(Jx)
+            ok = np.isfinite(det) & (np.abs(det) > 1e-18)
+            step = np.zeros((ds.shape[0], 4))
+            if np.any(ok):
+                step[ok] = np.linalg.solve(Jx[ok], 0.5 * F[sel][ok][..., None])[..., 0]
             big = np.max(np.abs(step[:, :3]), axis=1)
             scale = np.minimum(1.0, MAX_STEP_XYZ / np.maximum(big, 1e-300))
             scale = np.minimum(scale, MAX_STEP_THETA / np.maximum(np.abs(step[:, 3]), 1e-300))
             X[idx[sel]] = Xa[sel] + scale[:, None] * step
-        if np.any(active):
-            k = int(np.flatnonzero(active)[0])
+            X[idx[sel][~ok]] = np.nan  # singular: give up on this sample
+            active[idx[sel][~ok]] = False
+        good = ~active & np.all(np.isfinite(X), axis=1)
+        if np.any(good):
+            _, Jq = self.jacobians(X[good], qb[good])
+            wrong = np.any(self.BRANCH * np.diagonal(Jq, axis1=1, axis2=2) > 0.0, axis=1)
+            good[np.flatnonzero(good)[wrong]] = False
+        return X, good
+
+    def _dgm_batch(self, qb: F64, seed: ArrayLike | None) -> F64:
+        n = qb.shape[0]
+        if seed is None:
+            X = np.broadcast_to(self.home_pose, (n, 4)).copy()
+        else:
+            X, _ = _as_batch(seed, "seed")
+            X = np.broadcast_to(X, (n, 4)).copy()
+        X, good = self._newton_batch(qb, X)
+        if not np.all(good):
+            k = int(np.flatnonzero(~good)[0])
             raise KinematicsError(
-                f"DGM did not converge for {int(active.sum())} of {n} samples (first: sample {k}, "
-                f"joints {qb[k].tolist()} rad) within {self.dgm_max_iterations} iterations"
-            )
-        _, Jq = self.jacobians(X, qb)
-        bad = np.any(self.BRANCH * np.diagonal(Jq, axis1=1, axis2=2) > 0.0, axis=1)
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
-            raise KinematicsError(
-                f"DGM batch: sample {k} (joints {qb[k].tolist()}) converged to another assembly "
-                "mode; seed it closer to the robot's pose"
+                f"DGM did not converge in the working mode for {int((~good).sum())} of {n} "
+                f"samples (first: sample {k}, joints {qb[k].tolist()} rad) within "
+                f"{self.dgm_max_iterations} iterations; seed it closer to the robot's pose"
             )
         return X
+
+    def assemble(self, q: ArrayLike) -> tuple[F64, NDArray[np.bool_]]:
+        """Robust DGM for checking joint vectors: poses (n, 4) and a mask of the assembled ones.
+
+        A sample is assembled when the closure (2.31) has a solution in the elbow-out working
+        mode whose plate angle θ, wrapped to (−π, π], lies in the workspace's θ range (the
+        other solutions that satisfy the closure put θ outside the mechanical range). Seeds:
+        the workspace centre, then θ at both ends of its range, then the nearest assembled
+        sample. Never raises for non-finite or impossible joints: they are simply not assembled.
+        """
+        qb, _ = _as_batch(q, "joints")
+        n = qb.shape[0]
+        ws = self.config.workspace
+        X = np.full((n, 4), np.nan)
+        ok = np.zeros(n, dtype=bool)
+        finite = np.all(np.isfinite(qb), axis=1)
+
+        def attempt(idx: NDArray[np.intp], seeds: F64) -> None:
+            if idx.size == 0:
+                return
+            Xs, good = self._newton_batch(qb[idx], seeds)
+            Xs[:, 3] = np.mod(Xs[:, 3] + np.pi, 2 * np.pi) - np.pi
+            good &= (Xs[:, 3] >= ws.theta_min - 1e-9) & (Xs[:, 3] <= ws.theta_max + 1e-9)
+            X[idx[good]] = Xs[good]
+            ok[idx[good]] = True
+
+        for theta in (0.5 * (ws.theta_min + ws.theta_max), ws.theta_min, ws.theta_max):
+            idx = np.flatnonzero(finite & ~ok)
+            seed = np.broadcast_to(np.r_[self.home_pose[:3], theta], (idx.size, 4))
+            attempt(idx, seed)
+        idx = np.flatnonzero(finite & ~ok)
+        if idx.size and np.any(ok):
+            good_idx = np.flatnonzero(ok)
+            nearest = good_idx[np.clip(np.searchsorted(good_idx, idx), 0, good_idx.size - 1)]
+            attempt(idx, X[nearest])
+        return X, ok
 
     def closure_residual(self, X: ArrayLike, q: ArrayLike) -> F64:
         """max_i |‖A_i − B_i‖ − l| [m] per sample: how far (X, q) is from closing the chains."""

@@ -187,6 +187,10 @@ def _die_with_parent() -> None:
 class _Loop:
     """The loop process's state: controller, timing, goals, events."""
 
+    #: commands refused while the loop is inactive (lifecycle): a goal accepted then would
+    #: start from a stale state at activation
+    NEEDS_ACTIVE = frozenset({"submit", "stage", "enable", "reset", "home"})
+
     def __init__(self, spec: LoopSpec, cmd, events: _EventPipe) -> None:
         from .config import load_robot_config
         from .control import Controller
@@ -206,7 +210,10 @@ class _Loop:
         self.goals: dict[int, Any] = {}
         self.next_id = 1
         self.n_events = 0
+        self.n_faults = 0
         self.deferred: tuple[float, str] | None = None  # (deadline, command) awaiting the stop
+        self.staged: dict[str, Any] | None = None  # a large plan arriving in parts
+        self.ends: collections.Counter = collections.Counter()  # goal ends by result code name
 
     # ---- commands --------------------------------------------------------------------------
 
@@ -214,8 +221,18 @@ class _Loop:
         """Run one command; return its reply (None: the reply comes later, see ``deferred``)."""
         name, *args = req
         ctl = self.ctl
+        if name in self.NEEDS_ACTIVE and not self.active:
+            why = "the driver is inactive (lifecycle): activate it first"
+            if name == "submit":
+                raise GoalRejected(ResultCode.NOT_ACTIVE, why)
+            if name == "enable":
+                return ("ok", (why, ctl.mode.value))
+            if name in ("reset", "home"):
+                return ("ok", why)
+        if name == "stage":  # a part of a large plan (see LoopClient.submit)
+            return ("ok", self._stage(*args))
         if name == "submit":
-            plan: JointTrajectoryPlan = args[0]
+            plan: JointTrajectoryPlan = self._unstage() if args[0] is None else args[0]
             goal = ctl.submit(plan, max(args[1], now))
             gid = self.next_id
             self.next_id += 1
@@ -236,6 +253,9 @@ class _Loop:
             return ("ok", (ctl.reset(now), ctl.mode.value))
         if name == "home":
             return ("ok", ctl.home(now, np.asarray(args[0], dtype=float)))
+        if name == "params":
+            ctl.set_params(args[0])
+            return ("ok", None)
         if name == "inject":
             inject = getattr(self.hw, "inject", None)
             if inject is None:
@@ -255,11 +275,39 @@ class _Loop:
             return None
         raise Par4Error(f"unknown loop command {name!r}")
 
+    def _stage(self, offset: int, total: int, part: dict[str, Any]) -> int:
+        """Copy one part of a large plan into preallocated arrays (a bounded copy per period)."""
+        if offset == 0:
+            self.staged = {"total": total, "meta": part.pop("meta"), "arrays": {}}
+        st = self.staged
+        if st is None or st["total"] != total:
+            raise Par4Error("plan part out of sequence (no plan being staged)")
+        for key, chunk in part.items():
+            arr = st["arrays"].get(key)
+            if arr is None:
+                shape = (total - (1 if key in ("C", "E") else 0), *chunk.shape[1:])
+                arr = st["arrays"][key] = np.empty(shape)
+            arr[offset : offset + chunk.shape[0]] = chunk
+        return offset + next(iter(part.values())).shape[0]
+
+    def _unstage(self) -> JointTrajectoryPlan:
+        st, self.staged = self.staged, None
+        if st is None:
+            raise Par4Error("submit of a staged plan, but no plan was staged")
+        a = st["arrays"]
+        plan: JointTrajectoryPlan = st["meta"]
+        plan.t, plan.q = a["t"], a["q"]
+        plan.qd, plan.qdd, plan.effort = a.get("qd"), a.get("qdd"), a.get("effort")
+        plan._coef = (plan.t, a["C"], a["E"])
+        return plan
+
     def status(self) -> dict[str, Any]:
         ctl = self.ctl
         return {
             "mode": ctl.mode.value,
             "reason": ctl.reason,
+            "goal_ends": dict(self.ends),
+            "faults": len(ctl.faults),
             "max_following_error": float(ctl.max_following_error),
             "hardware": {k: str(v) for k, v in self.hw.status().items()},
             "loop": self.stats.summary() if self.active else {},
@@ -267,6 +315,7 @@ class _Loop:
 
     def activate(self, now: float) -> str:
         self.hw.activate()
+        self.ctl.disable()  # whatever was enabled before: hold the state read now
         self.ctl.step(now)  # read the joint state the controller will hold
         msg = self.ctl.enable(now)
         self.stats = LoopStats(self.period)
@@ -377,8 +426,20 @@ class _Loop:
                 return
 
     def _goal_events(self) -> None:
+        faults = self.ctl.faults
+        while self.n_faults < len(faults):
+            self.log("error", f"control loop {faults[self.n_faults]}")
+            self.n_faults += 1
         for gid in [g for g, goal in self.goals.items() if goal.done.is_set()]:
             goal = self.goals.pop(gid)
+            self.ends[goal.code.name] += 1
+            if goal.code is not ResultCode.SUCCESSFUL:
+                level = (
+                    "warning"
+                    if goal.code in (ResultCode.PREEMPTED, ResultCode.CANCELED)
+                    else "error"
+                )
+                self.log(level, f"goal {gid} ended {goal.code.name}: {goal.message}")
             self.events.put(
                 (
                     "done",
@@ -495,14 +556,43 @@ class LoopClient:
             raise GoalRejected(ResultCode(code), message)
         raise Par4Error(message)
 
+    #: plans longer than this travel in parts of this many points: the loop copies one part per
+    #: command, so a 100k-point goal costs it ~0.1 ms per period instead of one long stall
+    STAGE_POINTS = 1000
+
     def submit(self, plan: JointTrajectoryPlan, now: float) -> GoalProxy:
-        """Submit a goal (raises ``GoalRejected`` with the controller's code)."""
+        """Submit a goal (raises ``GoalRejected`` with the controller's code).
+
+        The plan's interpolation coefficients are computed here, in the node's process; a long
+        plan is sent in parts (``stage``) that the loop copies between periods, then submitted.
+        """
+        plan._coefficients()
         # Held across the call: the reader applies this goal's events only once it is known.
         with self._goal_lock:
-            gid, start = self.call("submit", plan, now)
+            if plan.t.size > self.STAGE_POINTS:
+                self._stage(plan)
+                gid, start = self.call("submit", None, now)
+            else:
+                gid, start = self.call("submit", plan, now)
             proxy = GoalProxy(gid, start)
             self._goals[gid] = proxy
             return proxy
+
+    def _stage(self, plan: JointTrajectoryPlan) -> None:
+        import dataclasses
+
+        _, C, E = plan._coefficients()
+        arrays = {"t": plan.t, "q": plan.q, "qd": plan.qd, "qdd": plan.qdd, "effort": plan.effort}
+        arrays = {k: v for k, v in arrays.items() if v is not None} | {"C": C, "E": E}
+        empty = np.zeros((0, 4))
+        meta = dataclasses.replace(plan, t=np.zeros(0), q=empty, qd=None, qdd=None, effort=None)
+        total, step = int(plan.t.size), self.STAGE_POINTS
+        for offset in range(0, total, step):
+            part = {k: v[offset : offset + step] for k, v in arrays.items()}
+            part = {k: v for k, v in part.items() if v.shape[0] > 0}
+            if offset == 0:
+                part["meta"] = meta
+            self.call("stage", offset, total, part)
 
     def cancel(self, goal: GoalProxy) -> None:
         self.call("cancel", goal.gid)
@@ -546,7 +636,10 @@ class LoopClient:
                 if it[0] in ("fb", "done"):
                     self._goal_event(it)
                 else:
-                    self._on_event(it)
+                    try:
+                        self._on_event(it)
+                    except Exception as err:  # the reader must outlive any handler's failure
+                        print(f"par4_loop_reader: event {it[0]!r} handler failed: {err!r}")
         self._abort_open_goals(f"control loop process exited (code {self.process.exitcode})")
         if not self._closing:
             self.process.join(1.0)

@@ -105,6 +105,20 @@ class HardwareInterface(abc.ABC):
         """The plugin's parameters and defaults; the driver declares them as ``hardware.<k>``."""
         return {}
 
+    @classmethod
+    def check_parameters(cls, params: dict[str, Any]) -> None:
+        """Validate parameters without configuring; raise ``HardwareError`` naming the bad one."""
+        return None
+
+    @classmethod
+    def live_parameters(cls) -> frozenset[str]:
+        """Parameters ``inject`` may change while active (the others need a new configure)."""
+        return frozenset()
+
+    def recover(self) -> str:
+        """Try to clear a fault (the driver's reset/enable); return "" or why it cannot."""
+        return "" if not self.error else self.error
+
 
 def available_plugins() -> dict[str, Any]:
     """Installed hardware plugins: entry-point name → entry point."""

@@ -84,6 +84,24 @@ class MockParams:
             raise HardwareError("mock.latency_cycles must be >= 0 and torque_scale in (0, 1]")
         if not 0.0 <= self.bus_delay <= 0.1:
             raise HardwareError(f"mock.bus_delay = {self.bus_delay!r} s: must be in [0, 0.1]")
+        for name, low in (("noise_std", 0.0), ("ki", 0.0), ("kv_ff", 0.0), ("ka_ff", 0.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= low):
+                raise HardwareError(f"mock.{name} = {v!r}: must be finite and >= {low:g}")
+        if not (math.isfinite(self.model_mismatch) and -0.5 <= self.model_mismatch <= 1.0):
+            raise HardwareError(
+                f"mock.model_mismatch = {self.model_mismatch!r}: must be in [-0.5, 1]"
+            )
+        for name in ("kp", "kd", "integral_limit", "torque_scale"):
+            if not math.isfinite(getattr(self, name)):
+                raise HardwareError(f"mock.{name} = {getattr(self, name)!r}: must be finite")
+        if self.initial_position is not None and (
+            len(self.initial_position) != 4
+            or not all(math.isfinite(v) for v in self.initial_position)
+        ):
+            raise HardwareError(
+                f"mock.initial_position = {self.initial_position!r}: need 4 finite angles [rad]"
+            )
 
 
 #: how long a drive extrapolates a set-point with its acceleration, then its velocity [s]; a
@@ -124,17 +142,7 @@ class MockHardware(HardwareInterface):
     # ---- lifecycle -------------------------------------------------------------------------
 
     def configure(self, config: RobotConfig, params: dict[str, Any]) -> None:
-        try:
-            fields = set(MockParams.__dataclass_fields__)
-            unknown = set(params) - fields
-            if unknown:
-                raise HardwareError(
-                    f"mock: unknown parameter(s) {sorted(unknown)} (allowed: {sorted(fields)})"
-                )
-            cast = {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}
-            self.params = MockParams(**cast)
-        except TypeError as err:
-            raise HardwareError(f"mock: bad parameter: {err}") from err
+        self.params = self._params_from(params)
         self.config = config
         self.dyn = Dynamics(config)
         self.kin = self.dyn.kin
@@ -167,6 +175,7 @@ class MockHardware(HardwareInterface):
         self.t_last: float | None = None
         self.t_cmd: float | None = None
         self.error = ""
+        self.simulator_resets = 0  # recover() put an impossible simulated state back to start
 
     def activate(self) -> None:
         self.active = True
@@ -187,9 +196,77 @@ class MockHardware(HardwareInterface):
             if getattr(defaults, name) is not None
         }
 
+    #: what ``inject`` may change at run time (faults and noise); the rest needs a configure
+    LIVE = frozenset(
+        {
+            "stall_axis",
+            "encoder_dropout",
+            "latency_cycles",
+            "torque_scale",
+            "bus_delay",
+            "noise_std",
+        }
+    )
+
+    @classmethod
+    def check_parameters(cls, params: dict[str, Any]) -> None:
+        cls._params_from(params)
+
+    @classmethod
+    def live_parameters(cls) -> frozenset[str]:
+        return cls.LIVE
+
+    @staticmethod
+    def _params_from(params: dict[str, Any]) -> MockParams:
+        fields = set(MockParams.__dataclass_fields__)
+        unknown = set(params) - fields
+        if unknown:
+            raise HardwareError(
+                f"mock: unknown parameter(s) {sorted(unknown)} (allowed: {sorted(fields)})"
+            )
+        cast = {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}
+        try:
+            return MockParams(**cast)
+        except TypeError as err:
+            raise HardwareError(f"mock: bad parameter: {err}") from err
+
     def inject(self, **faults: Any) -> None:
-        """Change fault parameters at run time (stall_axis, encoder_dropout, ...)."""
-        self.params = replace(self.params, **faults)
+        """Change fault parameters at run time (``LIVE``: stall_axis, encoder_dropout, ...).
+
+        Raises:
+            HardwareError: a parameter that is not live, or a value out of range (nothing
+                changes then).
+        """
+        fixed = set(faults) - self.LIVE
+        if fixed:
+            raise HardwareError(
+                f"mock: {sorted(fixed)} cannot change at run time (live: {sorted(self.LIVE)}); "
+                "they take effect at the next configure"
+            )
+        self.params = replace(self.params, **faults)  # __post_init__ validates
+
+    def recover(self) -> str:
+        """Clear the error once its cause is gone; re-initialise a simulated robot that ended in
+        a state no mechanism can be in (a simulator reset: it says so)."""
+        if self.params.encoder_dropout:
+            return "encoder dropout is still on (hardware.encoder_dropout)"
+        broken = not np.all(np.isfinite(self.q))
+        if not broken:
+            _, ok = self.kin.assemble(self.q)
+            broken = not bool(ok[0])
+        if broken:
+            q0 = self.params.initial_position
+            if q0 is None:
+                q0 = tuple(self.kin.joints_from_pose(self.kin.home_pose))
+            self.q, self.qd = np.array(q0, dtype=float), np.zeros(4)
+            self.integral[:] = 0.0
+            self.X = self.kin.pose_from_joints(self.q)
+            self.cmd = JointCommand(self.q.copy())
+            self.queue.clear()
+            self._model_age = self.params.model_every
+            self.simulator_resets += 1
+        self.error = ""
+        return ""
 
     # ---- loop ------------------------------------------------------------------------------
 
@@ -328,6 +405,7 @@ class MockHardware(HardwareInterface):
             "error": self.error,
             "fidelity": p.fidelity,
             "active": str(self.active),
+            "simulator_resets": str(self.simulator_resets),
             "faults": ", ".join(
                 f"{k}={getattr(p, k)}"
                 for k, default in (

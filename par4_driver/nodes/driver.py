@@ -16,6 +16,7 @@ cleanup and shutdown stop the robot and end it.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -27,6 +28,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -36,7 +38,7 @@ from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TimedOutput
 
 from ..config import default_config_path, load_robot_config
-from ..control import ControllerParams, GoalStatus, execution_limits
+from ..control import ControllerParams, GoalStatus, execution_limits, motion_checker
 from ..conversions import (
     duration_to_seconds,
     plan_from_msg,
@@ -45,10 +47,33 @@ from ..conversions import (
     time_to_seconds,
 )
 from ..errors import Par4Error
-from ..execution import JOINT_NAMES, GoalRejected, ResultCode
-from ..hardware.interface import load_plugin
+from ..execution import JOINT_NAMES, GoalRejected, ResultCode, check_tolerances
+from ..hardware.interface import available_plugins, load_plugin
 from ..kinematics import Kinematics
 from ..loop_process import GoalProxy, LoopClient, LoopSpec
+from ..validation import GoalBounds
+
+#: parameters read at configure only: changing them while configured is refused with a reason
+AT_CONFIGURE = frozenset(
+    {
+        "robot_config",
+        "hardware.plugin",
+        "joint_names",
+        "update_rate",
+        "joint_states_rate",
+        "outputs",
+        "realtime_priority",
+        "max_period",
+        "max_overruns_per_s",
+        "home_pose",
+    }
+)
+#: ControllerParams fields set from parameters (the rest derive from other parameters)
+CONTROLLER_FIELDS = tuple(
+    f
+    for f in ControllerParams.__dataclass_fields__
+    if f not in ("period", "outputs", "joint_names")
+)
 
 __all__ = ["DriverNode", "main"]
 
@@ -70,15 +95,17 @@ class DriverNode(LifecycleNode):
             "home_pose": [0.0, 0.0, -0.625, 0.0],
             "outputs": ["vacuum"],
             "realtime_priority": 50,
+            "max_points": GoalBounds().max_points,
+            "max_duration": GoalBounds().max_duration,
         }
-        for f in ControllerParams.__dataclass_fields__:
-            if f not in ("period", "outputs"):
-                defaults[f] = float(getattr(ControllerParams(), f))
+        for f in CONTROLLER_FIELDS:
+            defaults[f] = float(getattr(ControllerParams(), f))
         for name, value in defaults.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)
         self.loop: LoopClient | None = None
         self._group = ReentrantCallbackGroup()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter("auto_start").value:
             self._auto = self.create_timer(0.05, self._auto_start)
 
@@ -92,50 +119,100 @@ class DriverNode(LifecycleNode):
 
     # ---- lifecycle ---------------------------------------------------------------------------
 
+    def _settings(self, values: dict) -> dict:
+        """Validate a complete set of parameter values; return what configure needs.
+
+        Used by configure and by every run-time parameter change (on the candidate values), so
+        a value is refused with the same reason either way.
+
+        Raises:
+            Par4Error: naming the parameter, its value and the rule.
+        """
+        path = values["robot_config"] or str(default_config_path())
+        config = load_robot_config(Path(path))
+        names = values["joint_names"]
+        if len(names) != 4 or len(set(names)) != 4 or not all(names):
+            raise Par4Error(f"joint_names {list(names)}: need 4 distinct, non-empty names")
+        plugin_name = values["hardware.plugin"]
+        plugins = available_plugins()
+        if plugin_name not in plugins:
+            raise Par4Error(
+                f"hardware.plugin '{plugin_name}' is not installed (installed: {sorted(plugins)})"
+            )
+        rate = values["update_rate"]
+        if not (isinstance(rate, float | int) and 10.0 <= rate <= 5000.0):
+            raise Par4Error(f"update_rate {rate} Hz: must be in [10, 5000]")
+        js_rate = values["joint_states_rate"]
+        if not (isinstance(js_rate, float | int) and 1.0 <= js_rate <= rate):
+            raise Par4Error(f"joint_states_rate {js_rate} Hz: must be in [1, update_rate]")
+        max_period = values["max_period"]
+        if not (math.isfinite(max_period) and 1.5 / rate <= max_period <= 1.0):
+            raise Par4Error(
+                f"max_period {max_period} s: must be in [1.5 periods ({1.5 / rate:g} s), 1 s]"
+            )
+        if not 1 <= values["max_overruns_per_s"] <= rate:
+            raise Par4Error(
+                f"max_overruns_per_s {values['max_overruns_per_s']}: must be in [1, update_rate]"
+            )
+        if not 0 <= values["realtime_priority"] <= 99:
+            raise Par4Error(f"realtime_priority {values['realtime_priority']}: must be in [0, 99]")
+        params = ControllerParams(
+            period=1.0 / rate,
+            outputs=tuple(values["outputs"]),
+            joint_names=tuple(names),
+            **{f: values[f] for f in CONTROLLER_FIELDS},
+        )
+        bounds = GoalBounds(int(values["max_points"]), float(values["max_duration"]))
+        home = list(values["home_pose"])
+        if len(home) != 4 or not all(math.isfinite(v) for v in home):
+            raise Par4Error(f"home_pose {home}: need (x, y, z [m], tool yaw [rad])")
+        kin = Kinematics(config)
+        home_joints = kin.joints_from_pose(np.array([*home[:3], kin.plate_angle(home[3])]))
+        hw = {
+            k[len("hardware.") :]: v
+            for k, v in values.items()
+            if k.startswith("hardware.") and k != "hardware.plugin"
+        }
+        return {
+            "path": path,
+            "config": config,
+            "names": list(names),
+            "plugin": plugin_name,
+            "hw_params": hw,
+            "rate": float(rate),
+            "js_rate": float(js_rate),
+            "params": params,
+            "bounds": bounds,
+            "home_joints": home_joints,
+        }
+
+    def _values(self) -> dict:
+        return {k: p.value for k, p in self.get_parameters_by_prefix("").items()}
+
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            path = self._param("robot_config") or str(default_config_path())
-            self.config = load_robot_config(Path(path))
-            names = list(self._param("joint_names"))
-            if len(names) != 4 or len(set(names)) != 4:
-                raise Par4Error(f"joint_names {names}: need 4 distinct names")
-            self.joint_names = names
             plugin_name = self._param("hardware.plugin")
             plugin = load_plugin(plugin_name)  # fails here, naming the installed plugins
             for key, value in plugin.parameter_defaults().items():
                 if not self.has_parameter(f"hardware.{key}"):
                     self.declare_parameter(f"hardware.{key}", value)
-            hw_params = {
-                k[len("hardware.") :]: p.value
-                for k, p in self.get_parameters_by_prefix("").items()
-                if k.startswith("hardware.") and k != "hardware.plugin"
-            }
-            rate = float(self._param("update_rate"))
-            if not 10.0 <= rate <= 5000.0:
-                raise Par4Error(f"update_rate {rate} Hz: must be in [10, 5000]")
-            js_rate = float(self._param("joint_states_rate"))
-            if not 1.0 <= js_rate <= rate:
-                raise Par4Error(f"joint_states_rate {js_rate} Hz: must be in [1, update_rate]")
-            kwargs = {
-                f: self._param(f)
-                for f in ControllerParams.__dataclass_fields__
-                if f not in ("period", "outputs")
-            }
-            self.params = ControllerParams(
-                period=1.0 / rate, outputs=tuple(self._param("outputs")), **kwargs
-            )
+            st = self._settings(self._values())
+            plugin.check_parameters(st["hw_params"])
+            self.config = st["config"]
+            self.joint_names = st["names"]
+            self.params = st["params"]
+            self.bounds = st["bounds"]
+            self.plugin_class = type(plugin)
+            rate = st["rate"]
             self.limits = execution_limits(self.config)
-            kin = Kinematics(self.config)
-            home = self._param("home_pose")
-            self.home_joints = kin.joints_from_pose(
-                np.array([*home[:3], kin.plate_angle(home[3])])
-            )
+            self.checker = motion_checker(self.config, self.params)
+            self.home_joints = st["home_joints"]
             spec = LoopSpec(
-                robot_config=path,
+                robot_config=st["path"],
                 plugin=plugin_name,
-                hw_params=hw_params,
+                hw_params=st["hw_params"],
                 params=self.params,
-                js_period=1.0 / js_rate,
+                js_period=1.0 / st["js_rate"],
                 max_period=float(self._param("max_period")),
                 max_overruns_per_s=int(self._param("max_overruns_per_s")),
                 realtime_priority=int(self._param("realtime_priority")),
@@ -180,6 +257,11 @@ class DriverNode(LifecycleNode):
         )
         self._submitted: dict[int, tuple[object, object]] = {}
         self._submitted_lock = threading.Lock()
+        # A burst of goals must not overflow the goal service's request queue (the default
+        # depth of 10 silently dropped 37 of 50 goals sent within 20 ms): keep every request.
+        deep = QoSProfile(
+            depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+        )
         self.action = ActionServer(
             self,
             ExecuteTrajectory,
@@ -188,9 +270,11 @@ class DriverNode(LifecycleNode):
             goal_callback=self._on_goal,
             cancel_callback=lambda _g: CancelResponse.ACCEPT,
             callback_group=self._group,
+            goal_service_qos_profile=deep,
+            result_service_qos_profile=deep,
+            cancel_service_qos_profile=deep,
         )
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
@@ -242,7 +326,15 @@ class DriverNode(LifecycleNode):
                 TimedOutput(name=name, value=value, time_from_start=seconds_to_duration(tfs))
             )
         elif kind == "log":
-            getattr(self.get_logger(), item[1])(item[2])
+            # one call site per severity: rclpy refuses a call site that changes severity
+            log = self.get_logger()
+            level, text = item[1], item[2]
+            if level == "error":
+                log.error(text)
+            elif level == "warning":
+                log.warning(text)
+            else:
+                log.info(text)
         elif kind == "exit":
             self.get_logger().error(
                 f"control loop process exited unexpectedly (code {item[1]}): the robot is not "
@@ -253,8 +345,17 @@ class DriverNode(LifecycleNode):
 
     def _plan(self, traj: JointTrajectory, outputs=(), request=None):
         if self.loop is None:
-            raise GoalRejected(ResultCode.NOT_ACTIVE, "driver is not configured")
-        plan = plan_from_msg(traj, self.limits, outputs=outputs, known_outputs=self.params.outputs)
+            raise GoalRejected(
+                ResultCode.NOT_ACTIVE, "driver is not configured (lifecycle): configure it"
+            )
+        plan = plan_from_msg(
+            traj,
+            self.limits,
+            outputs=outputs,
+            known_outputs=self.params.outputs,
+            names=tuple(self.joint_names),
+            bounds=self.bounds,
+        )
         now_mono = time.monotonic()
         stamp = time_to_seconds(traj.header.stamp)
         if stamp > 0.0:
@@ -269,15 +370,15 @@ class DriverNode(LifecycleNode):
                 ("goal_tolerance", p.goal_tolerance),
             ):
                 vals = list(getattr(request, attr))
-                if vals and len(vals) != 4:
-                    raise GoalRejected(ResultCode.INVALID_GOAL, f"{attr} needs 4 values or none")
                 setattr(plan, attr, np.array(vals if vals else [default] * 4, dtype=float))
             gtt = duration_to_seconds(request.goal_time_tolerance)
+            check_tolerances(plan.path_tolerance, plan.goal_tolerance, gtt)
             plan.goal_time_tolerance = gtt if gtt > 0 else p.goal_time_tolerance
         else:
             plan.path_tolerance = np.full(4, p.path_tolerance)
             plan.goal_tolerance = np.full(4, p.goal_tolerance)
             plan.goal_time_tolerance = p.goal_time_tolerance
+        self.checker.check_plan(plan)  # the interpolated motion, here and not in the loop
         return plan, now_mono
 
     def _ros_minus_monotonic(self) -> float:
@@ -338,7 +439,7 @@ class DriverNode(LifecycleNode):
             handle.abort()
             return result
         fb = ExecuteTrajectory.Feedback()
-        fb.joint_names = list(JOINT_NAMES)
+        fb.joint_names = list(self.joint_names)
         cancel_sent = False
         while not goal.done.wait(0.02):
             if handle.is_cancel_requested and not cancel_sent and self.loop is not None:
@@ -375,20 +476,58 @@ class DriverNode(LifecycleNode):
             handle.abort()
 
     def _on_set_parameters(self, params):
-        """Forward run-time changes of ``hardware.*`` to plugins that support ``inject``."""
+        """Validate every change (refused with a reason); apply it live where it can be.
+
+        Live: the controller's tolerances and limits (``ControllerParams``), ``max_points`` /
+        ``max_duration``, and the hardware plugin's live parameters (mock: its faults and noise).
+        The rest (``AT_CONFIGURE``, other ``hardware.*``) is read at configure: while the driver
+        is configured a change is refused, saying so; unconfigured, it is validated and used at
+        the next configure.
+        """
         from rcl_interfaces.msg import SetParametersResult
 
-        changes = {
-            p.name[len("hardware.") :]: p.value
-            for p in params
-            if p.name.startswith("hardware.") and p.name != "hardware.plugin"
-        }
-        if changes and self.loop is not None:
-            try:
-                self.loop.call("inject", changes)
-            except Par4Error as err:
-                return SetParametersResult(successful=False, reason=str(err))
-            self.get_logger().warning(f"hardware parameters changed at run time: {changes}")
+        def refuse(reason: str) -> SetParametersResult:
+            self.get_logger().warning(f"parameter change refused: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+
+        changes = {p.name: p.value for p in params}
+        configured = self.loop is not None
+        plugin_class = getattr(self, "plugin_class", None)
+        live_hw = plugin_class.live_parameters() if plugin_class is not None else frozenset()
+        if configured:
+            fixed = [
+                n
+                for n in changes
+                if n in AT_CONFIGURE
+                or (n.startswith("hardware.") and n[len("hardware.") :] not in live_hw)
+            ]
+            if fixed:
+                return refuse(
+                    f"{', '.join(sorted(fixed))}: read at configure, so it cannot change while "
+                    "the driver is configured; it takes effect at the next configure (cleanup, "
+                    "set it, configure)"
+                )
+        candidate = self._values() | changes
+        try:
+            st = self._settings(candidate)
+            if plugin_class is not None:
+                plugin_class.check_parameters(st["hw_params"])
+        except Exception as err:
+            return refuse(str(err))
+        if not configured:
+            return SetParametersResult(successful=True)
+        hw = {n[len("hardware.") :]: v for n, v in changes.items() if n.startswith("hardware.")}
+        try:
+            if hw:
+                self.loop.call("inject", hw)
+                self.get_logger().warning(f"hardware parameters changed at run time: {hw}")
+            if st["params"] != self.params:
+                self.loop.call("params", st["params"])
+                self.params = st["params"]
+                self.checker = motion_checker(self.config, self.params)
+        except Par4Error as err:
+            return refuse(str(err))
+        self.bounds = st["bounds"]
         return SetParametersResult(successful=True)
 
     # ---- services ----------------------------------------------------------------------------
@@ -448,6 +587,11 @@ class DriverNode(LifecycleNode):
         state.message = f"{st['mode']}{': ' + st['reason'] if st['reason'] else ''}"
         state.values = [
             KeyValue(key="max_following_error_rad", value=f"{st['max_following_error']:.6f}"),
+            KeyValue(key="faults", value=str(st.get("faults", 0))),
+            *(
+                KeyValue(key=f"goals.{k}", value=str(v))
+                for k, v in st.get("goal_ends", {}).items()
+            ),
             *(KeyValue(key=f"hardware.{k}", value=v) for k, v in st["hardware"].items()),
         ]
         arr.status = [loop_st, state]

@@ -14,11 +14,11 @@ from par4_planner.cycle import Law, MoveOptions, plan_move
 DT = 1e-3
 
 
-def make(dyn, fidelity: str = "ideal"):
+def make(dyn, fidelity: str = "ideal", **params):
     hw = MockHardware()
     hw.configure(dyn.config, {"fidelity": fidelity})
     hw.activate()
-    ctl = Controller(dyn.config, hw, ControllerParams())
+    ctl = Controller(dyn.config, hw, ControllerParams(**params))
     ctl.step(0.0)
     assert ctl.enable(0.0) == ""
     return ctl, hw
@@ -50,7 +50,7 @@ def run(ctl, t0: float, t1: float, log: list) -> float:
 
 
 def test_splice_keeps_position_velocity_acceleration_continuous(dyn) -> None:
-    ctl, _ = make(dyn)
+    ctl, _ = make(dyn, blend_time=0.15)
     a, b = adept_from_home(dyn)
     log: list = []
     g1 = ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
@@ -58,11 +58,14 @@ def test_splice_keeps_position_velocity_acceleration_continuous(dyn) -> None:
     assert g1.status is GoalStatus.SUCCEEDED
     g2 = ctl.submit(plan_of(ctl, b.samples, t), t)
     t = run(ctl, t, t + 0.5 * b.duration, log)
+    # Splicing adds the correction's acceleration to the new plan's: a plan that already uses
+    # the drives' peak torque (time-optimal at 150 m/s²) cannot be spliced in mid-motion (the
+    # checker refuses it: test_splice_beyond_the_torque_limit_is_refused); one at 50 m/s² can.
     other = plan_move(
         dyn.config,
         PICK,
         np.array([0.0, 0.2, -0.6, 0.3]),
-        MoveOptions(law=Law.TIME_OPTIMAL),
+        MoveOptions(law=Law.TIME_OPTIMAL, a_max=50.0),
         dynamics=dyn,
     )
     k0 = len(log)

@@ -1,0 +1,261 @@
+"""Is a commanded joint motion one the robot can make? (ROS-free; the driver's last defence)
+
+``MotionChecker`` checks a ``JointTrajectoryPlan`` as the control loop will play it, not only its
+points: the interpolated motion between the points (sampled at the loop period, at most
+``MAX_SAMPLES_PER_SEGMENT`` per segment so the cost scales with the points, not the duration),
+the velocity steps of positions-only (linear) trajectories at their points, the move from the
+robot's state to the first point (``check_lead_in``, at activation), the splice that joins a
+goal to the motion in progress, and the controlled stop that follows a trajectory ending at
+speed. Every sample must be
+
+- inside the joint position, speed and acceleration limits (``ExecutionLimits``);
+- *assemblable*: the closure (2.31) has a solution in the elbow-out working mode with the plate
+  angle in range (``Kinematics.assemble``), and that pose lies in the nominal workspace
+  (cylinder, z range, θ range of the robot file) — four joint angles inside their limits are
+  not a pose of a closed-chain robot;
+- within the drives' peak torque for the model torque of the motion (3.30)/(3.53).
+
+A failure raises ``GoalRejected(LIMIT_VIOLATED)`` naming the time, the joint or pose and the
+limit. ``GoalBounds`` caps the size of a goal before any of this runs (bounded time and memory).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .config import RobotConfig
+from .dynamics import Dynamics
+from .errors import ConfigError
+from .execution import (
+    JOINT_NAMES,
+    ExecutionLimits,
+    GoalRejected,
+    JointTrajectoryPlan,
+    ResultCode,
+)
+
+__all__ = ["MAX_SAMPLES_PER_SEGMENT", "GoalBounds", "MotionChecker"]
+
+F64 = NDArray[np.float64]
+
+#: dense check: samples per segment at most (a segment is a polynomial of degree ≤ 5)
+MAX_SAMPLES_PER_SEGMENT = 64
+#: tolerances of the dense checks (rounding, not slack): [rad], [m]
+POSITION_TOL = 1e-6
+WORKSPACE_TOL = 1e-6
+RATE_TOL = 1e-6  # relative, for speed, acceleration, torque
+
+
+@dataclass(frozen=True, slots=True)
+class GoalBounds:
+    """Size caps of one goal (driver parameters ``max_points``, ``max_duration``).
+
+    Attributes:
+        max_points: trajectory points at most (validation cost and memory scale with them).
+        max_duration: last time_from_start at most [s].
+    """
+
+    max_points: int = 100_000
+    max_duration: float = 600.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_points, int) and 1 <= self.max_points <= 10_000_000):
+            raise ConfigError(f"max_points = {self.max_points!r}: must be an integer in [1, 1e7]")
+        if not (math.isfinite(self.max_duration) and 0.0 < self.max_duration <= 86400.0):
+            raise ConfigError(f"max_duration = {self.max_duration!r} s: must be in (0, 86400]")
+
+
+def dense_times(t: F64, period: float, kmax: int = MAX_SAMPLES_PER_SEGMENT) -> F64:
+    """Sample times covering every segment of knots ``t``: each knot, and inside each segment
+    one sample per ``period`` (at most ``kmax`` − 1 interior samples)."""
+    if t.size == 1:
+        return t.copy()
+    h = np.diff(t)
+    k = np.clip(np.ceil(h / period - 1e-9).astype(np.int64), 1, kmax)  # samples per segment
+    seg = np.repeat(np.arange(h.size), k)
+    j = np.arange(seg.size) - np.repeat(np.cumsum(k) - k, k)
+    return np.concatenate([t[seg] + h[seg] * j / k[seg], t[-1:]])
+
+
+class MotionChecker:
+    """Checks commanded joint motions against the robot (see the module docstring).
+
+    Args:
+        config: the robot (limits, workspace, drives, dynamics).
+        limits: the joint limits goals are held to (``control.execution_limits``).
+        period: control period [s]: dense-check spacing, and a velocity step of a linear
+            trajectory counts as that step divided by one period.
+        joint_names: ROS names of chains 1..4 (for messages).
+        dynamics: shared model (default: built from ``config``).
+        stop: optional ``callable(q, q̇, q̈) -> trajectory`` (``duration``, ``at_time``): the
+            controlled stop the controller makes when a plan ends at speed; it is checked too.
+    """
+
+    def __init__(
+        self,
+        config: RobotConfig,
+        limits: ExecutionLimits,
+        period: float = 1e-3,
+        joint_names: tuple[str, ...] = JOINT_NAMES,
+        dynamics: Dynamics | None = None,
+        stop=None,
+    ) -> None:
+        self.config = config
+        self.limits = limits
+        self.period = period
+        self.names = tuple(joint_names)
+        self.dyn = dynamics if dynamics is not None else Dynamics(config)
+        self.kin = self.dyn.kin
+        self.torque_limit = config.drives.torque_peak
+        self.stop = stop
+
+    # ---- public --------------------------------------------------------------------------------
+
+    def check_plan(self, plan: JointTrajectoryPlan) -> None:
+        """Check a validated plan's interpolated motion (and its final stop); mark it checked.
+
+        Args:
+            plan: as built by ``plan_from_points`` (knots already within limits).
+
+        Raises:
+            GoalRejected: LIMIT_VIOLATED, naming the time and what is exceeded.
+        """
+        if plan.effort is not None:
+            self._check_effort(plan)
+        if plan.qd is None and plan.t.size > 1:
+            self._check_velocity_steps(plan)
+        ts = dense_times(plan.t, self.period)
+        q, qd, qdd, _ = plan.sample(ts)
+        self.check_samples(ts, q, qd, qdd, "")
+        if self.stop is not None and plan.ends_at_speed:
+            end = (plan.q[-1], plan.qd[-1], np.zeros(4) if plan.qdd is None else plan.qdd[-1])
+            traj = self.stop(*end)
+            tt = np.append(np.arange(0.0, traj.duration, self.period), traj.duration)
+            sq, sqd, sqdd = traj.at_time(tt)
+            self.check_samples(
+                plan.duration + tt,
+                sq,
+                sqd,
+                sqdd,
+                "the controlled stop that follows the last point (the trajectory ends at speed): ",
+            )
+        plan.checked = True
+
+    def check_lead_in(self, plan: JointTrajectoryPlan, current_velocity: F64) -> None:
+        """Check the move from the robot's state to the first point (``plan.lead``)."""
+        lead = plan.lead
+        if lead is None:
+            return
+        where = "the move from the current state to the first point: "
+        if plan.qd is None:  # linear: a velocity step at the start and at the first point
+            slope = (lead.q[1] - lead.q[0]) / lead.t[1]
+            after = (
+                (plan.q[1] - plan.q[0]) / (plan.t[1] - plan.t[0])
+                if plan.t.size > 1
+                else np.zeros(4)
+            )
+            for t_k, dv in ((0.0, slope - current_velocity), (lead.t[1], after - slope)):
+                self._velocity_step(dv, t_k, where)
+        ts = dense_times(lead.t, self.period)
+        q, qd, qdd, _ = lead.sample(ts)
+        self.check_samples(ts, q, qd, qdd, where)
+
+    def check_samples(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
+        """Limits, assembly, workspace and torque at samples (n, 4); ``t`` only for messages."""
+        lim = self.limits
+        for name, arr, lo, hi, unit, tol in (
+            ("position", q, lim.position_min, lim.position_max, "rad", POSITION_TOL),
+            ("velocity", qd, -lim.velocity, lim.velocity, "rad/s", RATE_TOL * lim.velocity),
+            (
+                "acceleration",
+                qdd,
+                -lim.acceleration,
+                lim.acceleration,
+                "rad/s^2",
+                RATE_TOL * lim.acceleration,
+            ),
+        ):
+            out = ~((arr >= lo - tol) & (arr <= hi + tol))  # NaN counts as out
+            if np.any(out):
+                k, j = np.argwhere(out)[0]
+                self._reject(
+                    f"{where}{self.names[j]} {name} {arr[k, j]:.5g} {unit} at t = {t[k]:.4f} s "
+                    f"outside [{lo:.5g}, {hi:.5g}]"
+                )
+        X, ok = self.kin.assemble(q)
+        if not np.all(ok):
+            k = int(np.flatnonzero(~ok)[0])
+            ws = self.config.workspace
+            self._reject(
+                f"{where}at t = {t[k]:.4f} s the joints {np.round(q[k], 5).tolist()} rad do not "
+                "close the mechanism: no plate pose in the working mode (elbow out, plate angle "
+                f"in [{ws.theta_min:.3f}, {ws.theta_max:.3f}] rad) fits the four forearms; the "
+                "joints of a closed-chain robot cannot move independently"
+            )
+        self._check_workspace(t, X, where)
+        Xd, Xdd = self.kin.pose_acceleration(X, q, qd, qdd)
+        tau = self.dyn.torques(X, Xd, Xdd, q, qd, qdd)
+        over = np.abs(tau) > self.torque_limit * (1 + RATE_TOL)
+        if np.any(over):
+            k, j = np.argwhere(over)[0]
+            self._reject(
+                f"{where}{self.names[j]} needs {tau[k, j]:.1f} N m at t = {t[k]:.4f} s (model "
+                f"torque of the motion), beyond the drive peak {self.torque_limit:.1f} N m"
+            )
+
+    # ---- internals -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _reject(message: str) -> None:
+        raise GoalRejected(ResultCode.LIMIT_VIOLATED, message)
+
+    def _check_workspace(self, t: F64, X: F64, where: str) -> None:
+        ws = self.config.workspace
+        r = np.hypot(X[:, 0], X[:, 1])
+        tests = (
+            (r > ws.diameter / 2 + WORKSPACE_TOL, "radius", r, f"<= {ws.diameter / 2:.4f} m"),
+            (X[:, 2] < ws.z_min - WORKSPACE_TOL, "z", X[:, 2], f">= {ws.z_min:.4f} m"),
+            (X[:, 2] > ws.z_max + WORKSPACE_TOL, "z", X[:, 2], f"<= {ws.z_max:.4f} m"),
+        )
+        for bad, name, values, rule in tests:
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                self._reject(
+                    f"{where}at t = {t[k]:.4f} s the tool point leaves the workspace: {name} "
+                    f"{values[k]:.4f} m, must be {rule} (pose {np.round(X[k], 4).tolist()})"
+                )
+
+    def _check_effort(self, plan: JointTrajectoryPlan) -> None:
+        over = ~(np.abs(plan.effort) <= self.torque_limit)
+        if np.any(over):
+            k, j = np.argwhere(over)[0]
+            self._reject(
+                f"point {k} (t = {plan.t[k]:.4f} s): {self.names[j]} effort "
+                f"{plan.effort[k, j]:.5g} N m beyond the drive peak {self.torque_limit:.1f} N m"
+            )
+
+    def _check_velocity_steps(self, plan: JointTrajectoryPlan) -> None:
+        """Positions-only points are joined by lines: the speed steps at every point (and to
+        zero at the last one). The loop makes each step in one period, so a step Δv is an
+        acceleration Δv / period."""
+        slopes = np.diff(plan.q, axis=0) / np.diff(plan.t)[:, None]
+        steps = np.diff(np.vstack([slopes, np.zeros((1, 4))]), axis=0)  # at points 1..n−1
+        worst = np.abs(steps).max(axis=1)
+        k = int(np.argmax(worst))
+        self._velocity_step(steps[k], float(plan.t[k + 1]), f"point {k + 1}: ")
+
+    def _velocity_step(self, dv: F64, t_k: float, where: str) -> None:
+        acc = np.abs(dv) / self.period
+        if acc.max() > self.limits.acceleration * (1 + RATE_TOL):
+            j = int(np.argmax(acc))
+            self._reject(
+                f"{where}{self.names[j]} speed steps by {dv[j]:.4g} rad/s at t = {t_k:.4f} s "
+                f"(positions-only points are joined by straight lines), i.e. {acc[j]:.0f} "
+                f"rad/s^2 within one {self.period * 1e3:g} ms period, beyond the limit "
+                f"{self.limits.acceleration:.0f} rad/s^2; give velocities (and accelerations) "
+                "or more points"
+            )
