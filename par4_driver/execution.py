@@ -8,7 +8,8 @@ Interpolation between points follows ros2_controllers: positions only → linear
 → cubic Hermite, with accelerations → quintic Hermite. A trajectory whose first point is later
 than t = 0 starts from the current desired state (a lead-in segment, checked like the rest);
 one that starts at t = 0 while the robot moves is *spliced*: a quintic correction that carries
-the difference in position, velocity and acceleration fades out over ``blend_time``, so there is no jump in any of the three.
+the difference in position, velocity and acceleration fades out over ``blend_time``, so there
+is no jump in any of the three.
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ from __future__ import annotations
 import threading
 
 from rclpy.action import ActionClient as _RclpyActionClient
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["ActionClient"]
 
@@ -21,10 +22,24 @@ class ActionClient(_RclpyActionClient):
     and the future never completes. The fix upstream (ros2/rclpy#1308, backported in #1519)
     is not in 7.1.6. Here a lock covers send + record, and ``execute`` passes through the same
     lock first: a response is only ever handled once its request is on record.
+
+    Its goal, result and cancel services keep up to 1000 messages instead of rclpy's default
+    10: a client that sends a burst of goals gets a burst of responses and results (49 goals
+    preempted within milliseconds), and a depth of 10 silently dropped most of them.
     """
+
+    DEEP = QoSProfile(
+        depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+    )
 
     def __init__(self, *args, **kwargs) -> None:
         self._request_lock = threading.RLock()
+        for key in (
+            "goal_service_qos_profile",
+            "result_service_qos_profile",
+            "cancel_service_qos_profile",
+        ):
+            kwargs.setdefault(key, self.DEEP)
         super().__init__(*args, **kwargs)
 
     def send_goal_async(self, *args, **kwargs):

@@ -24,11 +24,12 @@ def driver(ros_process, ros_node, tmp_path):
         driver_params: dict | None = None, hardware: dict | None = None, with_state: bool = True
     ) -> DriverClient:
         pf = params_file(tmp_path, driver_params, hardware)
-        ros_process("driver", params_file=pf, ready=r"active: control loop running")
+        proc = ros_process("driver", params_file=pf, ready=r"active: control loop running")
         if with_state:
             ros_process("state", params_file=pf, ready=r"state node ready")
         node = ros_node("driver_test")
         client = DriverClient(node)
+        client.process = proc  # the driver's output, for tests of what it logs
         ctx = spinning(node)
         ctx.__enter__()
         made.append(ctx)

@@ -238,7 +238,10 @@ def test_every_invalid_goal_is_rejected_with_its_code(driver, dyn) -> None:
 
 
 def test_new_goal_splices_without_jump(driver, dyn) -> None:
-    client = driver(hardware={"fidelity": "ideal"}, driver_params={"joint_states_rate": 1000.0})
+    client = driver(
+        hardware={"fidelity": "ideal"},
+        driver_params={"joint_states_rate": 1000.0, "blend_time": 0.15},
+    )
     a, _ = adept_from_home(dyn)
     res = client.result(client.send(trajectory_msg(a.samples)))
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
@@ -246,12 +249,14 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
     b = plan_move(
         dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
     )
-    # a different goal from PICK to a new place, starting "now" (t = 0): it must splice
+    # a different goal from PICK to a new place, starting "now" (t = 0): it must splice (at
+    # 50 m/s² and with a 150 ms blend: a plan at the drives' peak torque leaves no room for the
+    # splice correction, and the driver refuses it, see test_a_splice_beyond_the_torque_limit)
     other = plan_move(
         dyn.config,
         PICK,
         np.array([0.0, 0.2, -0.6, 0.3]),
-        MoveOptions(law=Law.TIME_OPTIMAL),
+        MoveOptions(law=Law.TIME_OPTIMAL, a_max=50.0),
         dynamics=dyn,
     )
     other_msg = trajectory_msg(other.samples)
