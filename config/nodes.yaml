@@ -33,6 +33,15 @@ par4_driver:
     home_pose: [0.0, 0.0, -0.625, 0.0]  # home (x, y, z [m], tool yaw [rad])
     outputs: [vacuum]                # digital outputs a goal may switch
     realtime_priority: 50            # SCHED_FIFO priority of the loop process (0 = normal; needs root/CAP_SYS_NICE)
+    max_points: 100000               # a goal has at most this many points (validation ~ points)
+    max_duration: 600.0              # a goal lasts at most this long [s]
+    # Run-time changes (ros2 param set) are validated and refused with a reason when wrong.
+    # Live: tolerances, watchdog and stop/home limits, max_points, max_duration and the mock's
+    # faults and noise_std. Read at configure (a change while configured is refused, saying so):
+    # robot_config, hardware.plugin and the other hardware.*, joint_names, update_rate,
+    # joint_states_rate, outputs, realtime_priority, max_period, max_overruns_per_s, home_pose.
+    # joint_names[i] is the ROS name of chain i + 1 everywhere (goals, joint_states, feedback);
+    # give par4_state the same list.
 par4_state:
   ros__parameters:
     robot_config: ""

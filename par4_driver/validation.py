@@ -1,8 +1,9 @@
 """Is a commanded joint motion one the robot can make? (ROS-free; the driver's last defence)
 
 ``MotionChecker`` checks a ``JointTrajectoryPlan`` as the control loop will play it, not only its
-points: the interpolated motion between the points (sampled at the loop period, at most
-``MAX_SAMPLES_PER_SEGMENT`` per segment so the cost scales with the points, not the duration),
+points: the interpolated motion between the points (sampled at the loop period, at least
+``KINEMATIC_SAMPLES`` per segment for the joint limits and ``MODEL_SAMPLES`` for the model, at
+most ``MAX_SAMPLES_PER_SEGMENT``, so the cost scales with the points, not the duration),
 the velocity steps of positions-only (linear) trajectories at their points, the move from the
 robot's state to the first point (``check_lead_in``, at activation), the splice that joins a
 goal to the motion in progress, and the controlled stop that follows a trajectory ending at
@@ -44,6 +45,9 @@ F64 = NDArray[np.float64]
 
 #: dense check: samples per segment at most (a segment is a polynomial of degree ≤ 5)
 MAX_SAMPLES_PER_SEGMENT = 64
+#: samples per segment at least: joint limits (cheap), assembly and torque (a DGM each)
+KINEMATIC_SAMPLES = 32
+MODEL_SAMPLES = 4
 #: tolerances of the dense checks (rounding, not slack): [rad], [m]
 POSITION_TOL = 1e-6
 WORKSPACE_TOL = 1e-6
@@ -69,13 +73,16 @@ class GoalBounds:
             raise ConfigError(f"max_duration = {self.max_duration!r} s: must be in (0, 86400]")
 
 
-def dense_times(t: F64, period: float, kmax: int = MAX_SAMPLES_PER_SEGMENT) -> F64:
+def dense_times(t: F64, period: float, kmin: int = 1, kmax: int = MAX_SAMPLES_PER_SEGMENT) -> F64:
     """Sample times covering every segment of knots ``t``: each knot, and inside each segment
-    one sample per ``period`` (at most ``kmax`` − 1 interior samples)."""
+    one sample per ``period``, at least ``kmin`` and at most ``kmax`` samples per segment.
+
+    ``kmin`` matters for segments of a few periods: a quintic's acceleration vanishes at
+    u = 0, ½ and 1, so two samples per segment would see none of a 6000 rad/s² peak."""
     if t.size == 1:
         return t.copy()
     h = np.diff(t)
-    k = np.clip(np.ceil(h / period - 1e-9).astype(np.int64), 1, kmax)  # samples per segment
+    k = np.clip(np.ceil(h / period - 1e-9).astype(np.int64), kmin, kmax)
     seg = np.repeat(np.arange(h.size), k)
     j = np.arange(seg.size) - np.repeat(np.cumsum(k) - k, k)
     return np.concatenate([t[seg] + h[seg] * j / k[seg], t[-1:]])
@@ -128,9 +135,7 @@ class MotionChecker:
             self._check_effort(plan)
         if plan.qd is None and plan.t.size > 1:
             self._check_velocity_steps(plan)
-        ts = dense_times(plan.t, self.period)
-        q, qd, qdd, _ = plan.sample(ts)
-        self.check_samples(ts, q, qd, qdd, "")
+        self._check_dense(plan, "")
         if self.stop is not None and plan.ends_at_speed:
             end = (plan.q[-1], plan.qd[-1], np.zeros(4) if plan.qdd is None else plan.qdd[-1])
             traj = self.stop(*end)
@@ -160,12 +165,24 @@ class MotionChecker:
             )
             for t_k, dv in ((0.0, slope - current_velocity), (lead.t[1], after - slope)):
                 self._velocity_step(dv, t_k, where)
-        ts = dense_times(lead.t, self.period)
-        q, qd, qdd, _ = lead.sample(ts)
+        self._check_dense(lead, where)
+
+    def _check_dense(self, plan: JointTrajectoryPlan, where: str) -> None:
+        """Joint limits at ≥ ``KINEMATIC_SAMPLES`` per segment, the model at ≥ ``MODEL_SAMPLES``
+        (and one per period): cost ∝ points, bounded per segment."""
+        ts = dense_times(plan.t, self.period, KINEMATIC_SAMPLES)
+        q, qd, qdd, _ = plan.sample(ts)
+        self._check_limits(ts, q, qd, qdd, where)
+        ts = dense_times(plan.t, self.period, MODEL_SAMPLES)
+        q, qd, qdd, _ = plan.sample(ts)
         self.check_samples(ts, q, qd, qdd, where)
 
     def check_samples(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
         """Limits, assembly, workspace and torque at samples (n, 4); ``t`` only for messages."""
+        self._check_limits(t, q, qd, qdd, where)
+        self._check_model(t, q, qd, qdd, where)
+
+    def _check_limits(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
         lim = self.limits
         for name, arr, lo, hi, unit, tol in (
             ("position", q, lim.position_min, lim.position_max, "rad", POSITION_TOL),
@@ -186,6 +203,8 @@ class MotionChecker:
                     f"{where}{self.names[j]} {name} {arr[k, j]:.5g} {unit} at t = {t[k]:.4f} s "
                     f"outside [{lo:.5g}, {hi:.5g}]"
                 )
+
+    def _check_model(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
         X, ok = self.kin.assemble(q)
         if not np.all(ok):
             k = int(np.flatnonzero(~ok)[0])
