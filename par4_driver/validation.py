@@ -88,6 +88,48 @@ def dense_times(t: F64, period: float, kmin: int = 1, kmax: int = MAX_SAMPLES_PE
     return np.concatenate([t[seg] + h[seg] * j / k[seg], t[-1:]])
 
 
+def dense_samples(
+    plan: JointTrajectoryPlan, period: float, kmin: int
+) -> tuple[F64, F64, F64, F64]:
+    """(t, q, q̇, q̈) at ``dense_times`` of the plan's knots, evaluated segment group by segment
+    group (segments with the same sample count share one power matrix: no per-sample gather of
+    the coefficients, ~10× faster than ``plan.sample`` on 10⁵ points)."""
+    t = plan.t
+    if t.size == 1:
+        q, qd, qdd, _ = plan.sample(t)
+        return t.copy(), q, qd, qdd
+    tt, C, _ = plan._coefficients()
+    h = np.diff(tt)
+    k = np.clip(np.ceil(h / period - 1e-9).astype(np.int64), kmin, MAX_SAMPLES_PER_SEGMENT)
+    start = np.cumsum(k) - k
+    total = int(k.sum()) + 1
+    T = np.empty(total)
+    out = [np.empty((total, 4)) for _ in range(3)]
+    n = np.arange(6)
+    for kk in np.unique(k):
+        seg = np.flatnonzero(k == kk)
+        u = np.arange(kk) / kk
+        P = u[:, None] ** n  # (kk, 6)
+        D1 = np.zeros_like(P)
+        D1[:, 1:] = n[1:] * P[:, :-1]
+        D2 = np.zeros_like(P)
+        D2[:, 2:] = n[2:] * (n[2:] - 1) * P[:, :-2]
+        Cs = C[seg]  # (s, 6, 4)
+        hs = h[seg][:, None, None]
+        rows = (start[seg][:, None] + np.arange(kk)).ravel()
+        T[rows] = (tt[seg][:, None] + h[seg][:, None] * u).ravel()
+        out[0][rows] = np.einsum("ki,sij->skj", P, Cs).reshape(-1, 4)
+        out[1][rows] = (np.einsum("ki,sij->skj", D1, Cs) / hs).reshape(-1, 4)
+        out[2][rows] = (np.einsum("ki,sij->skj", D2, Cs) / hs**2).reshape(-1, 4)
+    # the last knot, as the segment ends (the hold after it is sampled by the loop)
+    h_last = h[-1]
+    ends = np.ones(6), n.astype(float) / h_last, n * (n - 1) / h_last**2
+    T[-1] = tt[-1]
+    for a, e in zip(out, ends, strict=True):
+        a[-1] = e @ C[-1]
+    return T, out[0], out[1], out[2]
+
+
 class MotionChecker:
     """Checks commanded joint motions against the robot (see the module docstring).
 
@@ -170,12 +212,8 @@ class MotionChecker:
     def _check_dense(self, plan: JointTrajectoryPlan, where: str) -> None:
         """Joint limits at ≥ ``KINEMATIC_SAMPLES`` per segment, the model at ≥ ``MODEL_SAMPLES``
         (and one per period): cost ∝ points, bounded per segment."""
-        ts = dense_times(plan.t, self.period, KINEMATIC_SAMPLES)
-        q, qd, qdd, _ = plan.sample(ts)
-        self._check_limits(ts, q, qd, qdd, where)
-        ts = dense_times(plan.t, self.period, MODEL_SAMPLES)
-        q, qd, qdd, _ = plan.sample(ts)
-        self.check_samples(ts, q, qd, qdd, where)
+        self._check_limits(*dense_samples(plan, self.period, KINEMATIC_SAMPLES), where)
+        self.check_samples(*dense_samples(plan, self.period, MODEL_SAMPLES), where)
 
     def check_samples(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
         """Limits, assembly, workspace and torque at samples (n, 4); ``t`` only for messages."""
