@@ -556,9 +556,11 @@ class LoopClient:
             raise GoalRejected(ResultCode(code), message)
         raise Par4Error(message)
 
-    #: plans longer than this travel in parts of this many points: the loop copies one part per
-    #: command, so a 100k-point goal costs it ~0.1 ms per period instead of one long stall
-    STAGE_POINTS = 1000
+    #: plans longer than this travel in parts of this many points (~40 KB pickled, within the
+    #: 64 KB pipe buffer): the loop reads a command whole once it is there, while a larger one
+    #: made it wait in recv for the node to be scheduled again (27 ms periods on a loaded
+    #: machine with 1000-point parts)
+    STAGE_POINTS = 100
 
     def submit(self, plan: JointTrajectoryPlan, now: float) -> GoalProxy:
         """Submit a goal (raises ``GoalRejected`` with the controller's code).
