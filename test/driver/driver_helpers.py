@@ -139,3 +139,17 @@ class DriverClient:
 
 def output(t: float, name: str, value: bool) -> TimedOutput:
     return TimedOutput(time_from_start=seconds_to_duration(t), name=name, value=value)
+
+
+def make_controller(dyn: Dynamics, fidelity: str = "ideal", **params):
+    """A ROS-free Controller on an active mock, enabled at t = 0; returns (controller, mock)."""
+    from par4_driver.control import Controller, ControllerParams
+    from par4_driver.hardware.mock import MockHardware
+
+    hw = MockHardware()
+    hw.configure(dyn.config, {"fidelity": fidelity})
+    hw.activate()
+    ctl = Controller(dyn.config, hw, ControllerParams(**params))
+    ctl.step(0.0)
+    assert ctl.enable(0.0) == ""
+    return ctl, hw

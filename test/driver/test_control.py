@@ -4,24 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from driver_helpers import PICK, PLACE, adept_from_home
+from driver_helpers import PICK, PLACE, adept_from_home, make_controller
 
-from par4_driver.control import Controller, ControllerParams, GoalStatus, Mode
+from par4_driver.control import GoalStatus, Mode
 from par4_driver.execution import GoalRejected, ResultCode, plan_from_points
-from par4_driver.hardware.mock import MockHardware
 from par4_planner.cycle import Law, MoveOptions, plan_move
 
 DT = 1e-3
 
 
 def make(dyn, fidelity: str = "ideal", **params):
-    hw = MockHardware()
-    hw.configure(dyn.config, {"fidelity": fidelity})
-    hw.activate()
-    ctl = Controller(dyn.config, hw, ControllerParams(**params))
-    ctl.step(0.0)
-    assert ctl.enable(0.0) == ""
-    return ctl, hw
+    return make_controller(dyn, fidelity, **params)
 
 
 def plan_of(ctl, samples, start: float, outputs=()):
