@@ -51,3 +51,6 @@ par4_state:
     diagnostics_rate: 1.0            # [Hz]
     realtime_priority: 0             # SCHED_FIFO priority of the whole state process, e.g. 40
                                      # (below the driver's loop); 0 = normal scheduling
+    seed_speed_limit: 0.0            # [rad/s] a joint state implying a faster joint move than this
+                                     # since the last one (a jump: restart, glitch, bag loop) is
+                                     # solved cold, not from the last pose; 0 = 1.5 x velocity_max

@@ -30,6 +30,8 @@ F64 = NDArray[np.float64]
 # DGM Newton step caps [m], [rad]: keep cold-seeded iterations in the working assembly mode.
 MAX_STEP_XYZ = 0.2
 MAX_STEP_THETA = 0.5
+# Default margin [rad] beyond the workspace θ range accepted by the DGM (Kinematics.theta_margin).
+THETA_MARGIN = 0.35
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,13 +90,21 @@ class Kinematics:
         config: the robot; its geometry, amplifier and joint limits are used.
         dgm_tolerance: closure residual accepted by the DGM [m] (|‖A_i B_i‖ − l| for every chain).
         dgm_max_iterations: Newton iterations before the DGM reports non-convergence.
+        theta_margin: how far [rad] beyond the workspace's θ range a measured plate angle is
+            still accepted by the DGM (following error, a robot pushed by hand); the
+            closure's other solutions lie much further out (see ``dgm_one``).
     """
 
     # Elbow-out working mode: the root t = (K + J)/(√Δ − I) of (2.41), equivalently J_q[i, i] < 0.
     BRANCH = 1.0
 
     def __init__(
-        self, config: RobotConfig, *, dgm_tolerance: float = 1e-12, dgm_max_iterations: int = 30
+        self,
+        config: RobotConfig,
+        *,
+        dgm_tolerance: float = 1e-12,
+        dgm_max_iterations: int = 30,
+        theta_margin: float = THETA_MARGIN,
     ) -> None:
         self.config = config
         g = config.geometry
@@ -112,6 +122,11 @@ class Kinematics:
         self.dgm_tolerance = dgm_tolerance
         self.dgm_max_iterations = dgm_max_iterations
         ws = config.workspace
+        if not 0.0 <= theta_margin < 0.5 * math.pi:
+            raise KinematicsError(f"theta_margin = {theta_margin} rad: need 0 <= margin < pi/2")
+        # The plate angles the DGM accepts; θ is wrapped into (θ_c − π, θ_c + π] first.
+        self.theta_range = (ws.theta_min - theta_margin, ws.theta_max + theta_margin)
+        self._theta_centre = 0.5 * (ws.theta_min + ws.theta_max)
         self.home_pose = np.array([0.0, 0.0, 0.5 * (ws.z_min + ws.z_max), 0.0])
         # Plain-float copies for the scalar DGM fast path (no numpy overhead per operation).
         self._wx = [float(v) for v in self.w[:, 0]]
@@ -394,36 +409,93 @@ class Kinematics:
         """DGM (2.43)–(2.45): pose X (x, y, z, θ) [m, rad] for joints q [rad].
 
         Newton on the four closure constraints, seeded with ``seed`` (the last pose when tracking;
-        default: mid-workspace). The result always satisfies the closure within
-        ``dgm_tolerance`` and lies in the elbow-out working mode.
+        default: a cold solve from mid-workspace seeds). The result always satisfies the closure
+        within ``dgm_tolerance`` and is the robot's own assembly (see ``dgm_one``); a seed that
+        leads elsewhere is replaced by the cold solve.
 
         Args:
             q: shape (4,) or (n, 4). seed: pose(s), shape (4,) or like q.
 
         Raises:
-            KinematicsError: bad shape, non-finite input, or no convergence (names the sample).
+            KinematicsError: bad shape, non-finite input, or no solution in the robot's assembly
+                (names the sample).
         """
         qb, single = _as_batch(q, "joints")
         _check_finite(qb, "joints")
         if single:
-            s = self.home_pose if seed is None else np.asarray(seed, dtype=float)
+            if seed is None:
+                return self.dgm_cold(qb[0]).pose
+            s = np.asarray(seed, dtype=float)
             if s.shape != (4,):
                 raise KinematicsError(f"seed: expected shape (4,), got {s.shape}")
             return self.dgm_one(qb[0], s).pose
         return self._dgm_batch(qb, seed)
 
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
-        """Scalar DGM for one sample (the tracking hot path); see ``pose_from_joints``.
+        """DGM for one sample (the tracking hot path), seeded with ``seed``; see ``pose_from_joints``.
 
-        Pure-float code: at this size numpy's per-call overhead would dominate.
+        A solution is accepted only in the robot's own assembly:
+
+        - working mode elbow-out: J_q[i, i] = d_i·∂A_i/∂q_i < 0 for every chain (the IGM branch);
+        - plate assembly: c_B − c_A = h n(θ) with θ, wrapped to (θ_c − π, θ_c + π] around the
+          workspace centre θ_c, inside ``theta_range`` (the workspace's θ range widened by
+          ``theta_margin``). The closure (2.31) has other elbow-out solutions for the same q:
+          they turn the Π joint by more than ~106° (|θ| ≥ 1.85 rad on the default robot, over
+          thousands of random poses: test_kinematics), with D 4–10 cm away from the true pose.
+          Newton converges to them from seeds off by ≳ 1 rad in θ.
+
+        The seed's θ is wrapped first (a seed 2π away is the same plate angle). When the seeded
+        Newton fails or lands outside the assembly, a cold solve (``dgm_cold``) is tried before
+        giving up. Pure-float code: at this size numpy's per-call overhead would dominate.
+
+        Raises:
+            KinematicsError: wrong length, non-finite values, or no solution in the assembly.
         """
         qs = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
         sd = seed.tolist() if isinstance(seed, np.ndarray) else [float(v) for v in seed]
         if len(qs) != 4 or len(sd) != 4:
             raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 values each")
-        x, y, z, t = sd
         if not all(map(math.isfinite, qs + sd)):
             raise KinematicsError(f"joints {qs} / seed {sd}: non-finite value")
+        sd[3] = self._wrap(sd[3])
+        res = self._newton_one(qs, sd)
+        if res is not None:
+            return res
+        return self._cold_one(qs, f"from seed {sd} nor ")
+
+    def dgm_cold(self, q: ArrayLike) -> DgmResult:
+        """DGM for one sample without a seed: Newton from the workspace centre (θ at its centre,
+        then at both ends of ``theta_range``); for a restart, a jump or a reset."""
+        qs = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
+        if len(qs) != 4 or not all(map(math.isfinite, qs)):
+            raise KinematicsError(f"joints {qs}: need 4 finite values")
+        return self._cold_one(qs, "")
+
+    def _wrap(self, theta: float) -> float:
+        """θ wrapped into (θ_c − π, θ_c + π] around the workspace centre θ_c [rad]."""
+        c = self._theta_centre
+        return c - ((c - theta + math.pi) % (2.0 * math.pi) - math.pi)
+
+    def _cold_seeds(self) -> tuple[list[float], ...]:
+        x, y, z, _ = self.home_pose.tolist()
+        lo, hi = self.theta_range
+        return tuple([x, y, z, t] for t in (self._theta_centre, lo, hi))
+
+    def _cold_one(self, qs: list[float], how: str) -> DgmResult:
+        for s in self._cold_seeds():
+            res = self._newton_one(qs, s)
+            if res is not None:
+                return res
+        lo, hi = self.theta_range
+        raise KinematicsError(
+            f"DGM: no pose for joints {qs} rad in the robot's assembly (elbow-out, plate angle "
+            f"in [{lo:.3f}, {hi:.3f}] rad) found {how}from the workspace centre: the joints are "
+            "not a configuration of this robot (encoder fault, wrong joint order or offsets?)"
+        )
+
+    def _newton_one(self, qs: list[float], sd: list[float]) -> DgmResult | None:
+        """Newton from ``sd``; the result if it converged in the robot's assembly, else None."""
+        x, y, z, t = sd
         L, l2, inv2l = self.L, self.l * self.l, 0.5 / self.l
         wx, wy = self._wx, self._wy
         q0, q1, q2, q3 = qs
@@ -477,10 +549,10 @@ class Kinematics:
                     dx, dy, dz = d[i]
                     jq = -L * (sq[i] * (dx * wx[i] + dy * wy[i]) + cq[i] * dz)
                     if self.BRANCH * jq > 0.0:
-                        raise KinematicsError(
-                            f"DGM for joints {qs} converged to another assembly mode from seed "
-                            f"{list(seed)}; use a seed closer to the robot's pose"
-                        )
+                        return None
+                t = self._wrap(t)
+                if not self.theta_range[0] <= t <= self.theta_range[1]:
+                    return None  # the other plate assembly
                 return DgmResult(np.array([x, y, z, t]), it, worst * inv2l)
             step = _solve4(
                 (
@@ -491,7 +563,7 @@ class Kinematics:
                 )
             )  # X += J_x⁻¹ F / 2 (Newton on ‖A_i − B_i‖² − l² = 0)
             if step is None:
-                break
+                return None
             sx, sy, sz, stt = step
             # Damping for cold seeds: a full Newton step from far away can overshoot into another
             # assembly mode; tracking seeds never reach these caps.
@@ -502,17 +574,15 @@ class Kinematics:
             if abs(stt) * scale > MAX_STEP_THETA:
                 scale = MAX_STEP_THETA / abs(stt)
             x, y, z, t = x + scale * sx, y + scale * sy, z + scale * sz, t + scale * stt
-        raise KinematicsError(
-            f"DGM did not converge for joints {qs} rad from seed {list(seed)} "
-            f"within {self.dgm_max_iterations} iterations (singular or unassemblable)"
-        )
+        return None
 
     def _newton_batch(self, qb: F64, X0: F64) -> tuple[F64, NDArray[np.bool_]]:
         """Newton on the closure for every sample from seeds ``X0`` (n, 4); never raises.
 
         Returns the poses and a mask of the samples that converged (closure within
         ``dgm_tolerance``) *and* lie in the elbow-out working mode (J_q[i, i] < 0 for every
-        chain). A sample whose J_x became singular is reported as not converged.
+        chain). θ is returned as iterated (not wrapped). A sample whose J_x became singular is
+        reported as not converged.
         """
         X = np.array(X0, dtype=float, copy=True)
         A = self.arm_points(qb)
@@ -553,58 +623,74 @@ class Kinematics:
             good[np.flatnonzero(good)[wrong]] = False
         return X, good
 
-    def _dgm_batch(self, qb: F64, seed: ArrayLike | None) -> F64:
-        n = qb.shape[0]
-        if seed is None:
-            X = np.broadcast_to(self.home_pose, (n, 4)).copy()
-        else:
-            X, _ = _as_batch(seed, "seed")
-            X = np.broadcast_to(X, (n, 4)).copy()
-        X, good = self._newton_batch(qb, X)
-        if not np.all(good):
-            k = int(np.flatnonzero(~good)[0])
-            raise KinematicsError(
-                f"DGM did not converge in the working mode for {int((~good).sum())} of {n} "
-                f"samples (first: sample {k}, joints {qb[k].tolist()} rad) within "
-                f"{self.dgm_max_iterations} iterations; seed it closer to the robot's pose"
-            )
-        return X
+    def _assembled_batch(
+        self, qb: F64, seeds: F64 | None, theta_range: tuple[float, float]
+    ) -> tuple[F64, NDArray[np.bool_]]:
+        """Batch DGM in the robot's assembly (see ``dgm_one``) with θ in ``theta_range``.
 
-    def assemble(self, q: ArrayLike) -> tuple[F64, NDArray[np.bool_]]:
-        """Robust DGM for checking joint vectors: poses (n, 4) and a mask of the assembled ones.
-
-        A sample is assembled when the closure (2.31) has a solution in the elbow-out working
-        mode whose plate angle θ, wrapped to (−π, π], lies in the workspace's θ range (the
-        other solutions that satisfy the closure put θ outside the mechanical range). Seeds:
-        the workspace centre, then θ at both ends of its range, then the nearest assembled
-        sample. Never raises for non-finite or impossible joints: they are simply not assembled.
+        Seeds: ``seeds`` (if given), then the workspace centre with θ at its centre and at both
+        ends of the range, then the nearest assembled sample. θ is wrapped around the workspace
+        centre. Never raises: non-finite or impossible joints are simply not assembled.
         """
-        qb, _ = _as_batch(q, "joints")
         n = qb.shape[0]
-        ws = self.config.workspace
         X = np.full((n, 4), np.nan)
         ok = np.zeros(n, dtype=bool)
         finite = np.all(np.isfinite(qb), axis=1)
+        c = self._theta_centre
+        lo, hi = theta_range
 
-        def attempt(idx: NDArray[np.intp], seeds: F64) -> None:
+        def attempt(idx: NDArray[np.intp], start: F64) -> None:
             if idx.size == 0:
                 return
-            Xs, good = self._newton_batch(qb[idx], seeds)
-            Xs[:, 3] = np.mod(Xs[:, 3] + np.pi, 2 * np.pi) - np.pi
-            good &= (Xs[:, 3] >= ws.theta_min - 1e-9) & (Xs[:, 3] <= ws.theta_max + 1e-9)
+            start = np.array(start, dtype=float, copy=True)
+            start[:, 3] = c - np.mod(c - start[:, 3] + np.pi, 2 * np.pi) + np.pi
+            Xs, good = self._newton_batch(qb[idx], start)
+            Xs[:, 3] = c - (np.mod(c - Xs[:, 3] + np.pi, 2 * np.pi) - np.pi)
+            good &= (Xs[:, 3] >= lo - 1e-9) & (Xs[:, 3] <= hi + 1e-9)
             X[idx[good]] = Xs[good]
             ok[idx[good]] = True
 
-        for theta in (0.5 * (ws.theta_min + ws.theta_max), ws.theta_min, ws.theta_max):
+        if seeds is not None:
+            idx = np.flatnonzero(finite)
+            attempt(idx, seeds[idx])
+        for theta in (c, lo, hi):
             idx = np.flatnonzero(finite & ~ok)
-            seed = np.broadcast_to(np.r_[self.home_pose[:3], theta], (idx.size, 4))
-            attempt(idx, seed)
+            attempt(idx, np.broadcast_to(np.r_[self.home_pose[:3], theta], (idx.size, 4)))
         idx = np.flatnonzero(finite & ~ok)
         if idx.size and np.any(ok):
             good_idx = np.flatnonzero(ok)
             nearest = good_idx[np.clip(np.searchsorted(good_idx, idx), 0, good_idx.size - 1)]
             attempt(idx, X[nearest])
         return X, ok
+
+    def _dgm_batch(self, qb: F64, seed: ArrayLike | None) -> F64:
+        n = qb.shape[0]
+        seeds = None
+        if seed is not None:
+            s, _ = _as_batch(seed, "seed")
+            seeds = np.broadcast_to(s, (n, 4)).copy()
+        X, good = self._assembled_batch(qb, seeds, self.theta_range)
+        if not np.all(good):
+            k = int(np.flatnonzero(~good)[0])
+            lo, hi = self.theta_range
+            raise KinematicsError(
+                f"DGM: no pose in the robot's assembly (elbow-out, plate angle in [{lo:.3f}, "
+                f"{hi:.3f}] rad) for {int((~good).sum())} of {n} samples (first: sample {k}, "
+                f"joints {qb[k].tolist()} rad)"
+            )
+        return X
+
+    def assemble(self, q: ArrayLike) -> tuple[F64, NDArray[np.bool_]]:
+        """Robust DGM for checking joint vectors: poses (n, 4) and a mask of the assembled ones.
+
+        A sample is assembled when the closure (2.31) has a solution in the robot's assembly
+        (``dgm_one``) whose plate angle lies in the workspace's θ range itself (no margin: goals
+        stay inside the workspace). Never raises for non-finite or impossible joints: they are
+        simply not assembled.
+        """
+        qb, _ = _as_batch(q, "joints")
+        ws = self.config.workspace
+        return self._assembled_batch(qb, None, (ws.theta_min, ws.theta_max))
 
     def closure_residual(self, X: ArrayLike, q: ArrayLike) -> F64:
         """max_i |‖A_i − B_i‖ − l| [m] per sample: how far (X, q) is from closing the chains."""

@@ -1,7 +1,12 @@
 """State node ``par4_state``: joint_states → DGM → tcp_pose, RViz markers, diagnostics.
 
 Each ``joint_states`` message is solved by the DGM seeded with the last pose extrapolated by its
-velocity (so the Newton iteration starts within micrometres) and published as ``tcp_pose``
+velocity (so the Newton iteration starts within micrometres). A message that the robot cannot have
+reached from the last one (implied joint speed above ``seed_speed_limit``, a stamp that goes back or
+jumps more than ``MAX_EXTRAPOLATION``: a restart, an encoder glitch, a bag that loops, a simulator
+reset) is solved cold instead, and the DGM accepts only the robot's own assembly (elbow-out, plate
+angle in range: ``Kinematics.dgm_one``), so a jump never yields a wrong pose. The pose is published
+as ``tcp_pose``
 (geometry_msgs/PoseStamped in ``par4_base``: the tool point and the tool yaw (−1)^α ρ θ). Malformed
 or non-finite joint states are dropped with a throttled warning, never published as a pose.
 ``robot_markers`` (visualization_msgs/MarkerArray: arms, forearms, both half-plates, tool) are
@@ -31,7 +36,10 @@ from ..kinematics import Kinematics
 from ..realtime import set_realtime_priority
 from ..singularity import singularity_margins
 
-__all__ = ["StateNode", "main"]
+__all__ = ["MAX_EXTRAPOLATION", "StateNode", "main"]
+
+# Largest gap [s] between two joint states across which the last pose is extrapolated as a seed.
+MAX_EXTRAPOLATION = 0.05
 
 
 class StateNode(Node):
@@ -45,6 +53,8 @@ class StateNode(Node):
         self.declare_parameter("marker_rate", 30.0)
         self.declare_parameter("diagnostics_rate", 1.0)
         self.declare_parameter("realtime_priority", 0)
+        # [rad/s]; 0 = 1.5 × the configured joint speed limit
+        self.declare_parameter("seed_speed_limit", 0.0)
         path = self.get_parameter("robot_config").value or str(default_config_path())
         self.config = load_robot_config(Path(path))
         self.kin = Kinematics(self.config)
@@ -57,6 +67,11 @@ class StateNode(Node):
         self.last_iterations = 0
         self.last_residual = 0.0
         self.rejected = 0
+        self.cold_solves = 0
+        limit = float(self.get_parameter("seed_speed_limit").value)
+        if not math.isfinite(limit) or limit < 0:
+            raise ValueError(f"seed_speed_limit = {limit}: need a finite value >= 0 [rad/s]")
+        self.seed_speed_limit = limit or 1.5 * self.config.joint_limits.velocity_max
         self.pub_pose = self.create_publisher(PoseStamped, "tcp_pose", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "robot_markers", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -96,19 +111,24 @@ class StateNode(Node):
             self._reject(f"non-finite position {q.tolist()}")
             return
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        seed = self.pose if self.pose is not None else self.kin.home_pose
-        if self.pose is not None and self.t_last is not None and 0 < t - self.t_last < 0.05:
-            seed = self.pose + self.pose_vel * (t - self.t_last)  # extrapolated tracking seed
+        plausible = False
+        if self.pose is not None and self.q is not None and self.t_last is not None:
+            dt = t - self.t_last
+            step = float(np.max(np.abs(q - self.q)))
+            plausible = 0.0 < dt <= MAX_EXTRAPOLATION and step <= self.seed_speed_limit * dt
         try:
-            res = self.kin.dgm_one(q, seed)
+            if plausible:
+                res = self.kin.dgm_one(q, self.pose + self.pose_vel * (t - self.t_last))
+            else:  # first message, or a jump the robot cannot have made: no usable seed
+                self.cold_solves += 1
+                res = self.kin.dgm_cold(q)
         except KinematicsError as err:
-            try:  # a stale seed (after a jump): retry from mid-workspace before giving up
-                res = self.kin.dgm_one(q, self.kin.home_pose)
-            except KinematicsError:
-                self._reject(str(err))
-                return
-        if self.pose is not None and self.t_last is not None and t > self.t_last:
+            self._reject(str(err))
+            return
+        if plausible:
             self.pose_vel = (res.pose - self.pose) / (t - self.t_last)
+        else:
+            self.pose_vel = np.zeros(4)
         self.pose, self.q, self.t_last = res.pose, q, t
         self.last_iterations, self.last_residual = res.iterations, res.residual
         yaw = float(self.kin.tool_yaw(res.pose[3]))
@@ -166,6 +186,7 @@ class StateNode(Node):
                 KeyValue(key="dgm_residual_m", value=f"{self.last_residual:.3e}"),
                 KeyValue(key="dgm_iterations", value=str(self.last_iterations)),
                 KeyValue(key="rejected_joint_states", value=str(self.rejected)),
+                KeyValue(key="dgm_cold_solves", value=str(self.cold_solves)),
             ]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

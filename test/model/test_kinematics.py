@@ -179,7 +179,73 @@ def test_dgm_rejects_bad_input_and_non_convergence(kin: Kinematics) -> None:
     with pytest.raises(KinematicsError, match="expected shape"):
         kin.pose_from_joints(np.zeros(3))
     # joints no plate can close (arms folded opposite ways): never a pose that violates closure
-    with pytest.raises(KinematicsError, match=r"did not converge|assembly mode"):
+    with pytest.raises(KinematicsError, match=r"no pose .*in the robot's assembly"):
         kin.pose_from_joints(np.array([-1.5, 1.5, -1.5, 1.5]))
-    with pytest.raises(KinematicsError, match=r"did not converge|assembly mode"):
+    with pytest.raises(KinematicsError, match=r"no pose .*in the robot's assembly"):
         kin.pose_from_joints(np.array([[-1.5, 1.5, -1.5, 1.5], [0.1, 0.1, 0.1, 0.1]]))
+
+
+# ---- assembly mode (issue 9) -------------------------------------------------------------------
+
+
+def test_dgm_issue_reproduction_returns_the_true_pose(default_config: RobotConfig) -> None:
+    """The case from the issue: this seed used to converge to θ = 2.315 (other assembly)."""
+    kin = Kinematics(default_config)
+    q = [-0.6174310664322139, -0.3709892759854639, 0.6357430793009056, 0.2402430788672359]
+    res = kin.dgm_one(q, [0.089145, 0.221104, -0.533236, 1.775222])
+    np.testing.assert_allclose(kin.joints_from_pose(res.pose), q, atol=1e-9)
+    assert abs(res.pose[3] - 0.775) < 1e-3
+
+
+@pytest.mark.parametrize("span", [math.pi, 2 * math.pi])
+def test_dgm_from_any_seed_returns_the_true_pose(kin: Kinematics, plate_config, span) -> None:
+    """Seeds off by every θ offset up to ±span (and up to 10 cm in x, y, z) never give a wrong
+    pose: the answer is the pose the IGM started from, θ unwrapped-free, or an error."""
+    X = random_poses(plate_config, 150, seed=11)
+    q = kin.joints_from_pose(X)
+    rng = np.random.default_rng(5)
+    offsets = np.linspace(-span, span, 33)
+    for k in range(X.shape[0]):
+        for off in rng.choice(offsets, 6, replace=False):
+            seed = X[k] + np.r_[rng.uniform(-0.1, 0.1, 3), off]
+            res = kin.dgm_one(q[k], seed)  # no error expected: the pose is reachable
+            np.testing.assert_allclose(res.pose, X[k], atol=1e-9, err_msg=f"seed {seed}")
+    # the batch DGM too, with all seeds at once
+    seeds = X + np.c_[rng.uniform(-0.1, 0.1, (X.shape[0], 3)), rng.choice(offsets, X.shape[0])]
+    np.testing.assert_allclose(kin.pose_from_joints(q, seed=seeds), X, atol=1e-9)
+
+
+def test_other_assemblies_lie_outside_the_accepted_theta_range(kin: Kinematics, plate_config):
+    """Why the θ range identifies the assembly: the closure's other elbow-out solutions, found by
+    raw Newton from seeds far off in θ, all have |θ| (wrapped) well outside ``theta_range``."""
+    X = random_poses(plate_config, 1000, seed=21)
+    q = kin.joints_from_pose(X)
+    found = []
+    for off in (1.0, 1.5, 2.0, 2.5, 3.0, -1.0, -2.0, -3.0):
+        sol, good = kin._newton_batch(q, X + np.r_[0.0, 0.0, 0.0, off])
+        theta = np.mod(sol[good, 3] + np.pi, 2 * np.pi) - np.pi
+        other = np.linalg.norm(sol[good, :3] - X[good, :3], axis=1) > 1e-6
+        found.append(theta[other])
+    theta = np.abs(np.concatenate(found))
+    assert theta.size > 500  # the other assemblies exist and were reached
+    lo, hi = kin.theta_range
+    assert theta.min() > max(-lo, hi) + 0.3, theta.min()
+
+
+def test_dgm_wraps_theta_and_cold_solves(kin: Kinematics, plate_config) -> None:
+    X = random_poses(plate_config, 100, seed=4)
+    q = kin.joints_from_pose(X)
+    for k in range(X.shape[0]):
+        np.testing.assert_allclose(kin.dgm_cold(q[k]).pose, X[k], atol=1e-9)
+        for turns in (-2, -1, 1, 2):  # a seed whole turns away is the same plate angle
+            res = kin.dgm_one(q[k], X[k] + np.r_[0.0, 0.0, 0.0, turns * 2 * math.pi])
+            np.testing.assert_allclose(res.pose, X[k], atol=1e-9)
+    np.testing.assert_allclose(kin.pose_from_joints(q), X, atol=1e-9)  # batch, cold
+
+
+def test_dgm_theta_margin_is_validated(default_config: RobotConfig) -> None:
+    with pytest.raises(KinematicsError, match="theta_margin"):
+        Kinematics(default_config, theta_margin=2.0)
+    kin = Kinematics(default_config, theta_margin=0.0)
+    ws = default_config.workspace
+    assert kin.theta_range == (ws.theta_min, ws.theta_max)
