@@ -432,7 +432,7 @@ class Kinematics:
         return self._dgm_batch(qb, seed)
 
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
-        """DGM for one sample (the tracking hot path), seeded with ``seed``; see ``pose_from_joints``.
+        """DGM for one sample (the tracking hot path) from ``seed``; see ``pose_from_joints``.
 
         A solution is accepted only in the robot's own assembly:
 

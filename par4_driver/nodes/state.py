@@ -1,12 +1,12 @@
 """State node ``par4_state``: joint_states → DGM → tcp_pose, RViz markers, diagnostics.
 
 Each ``joint_states`` message is solved by the DGM seeded with the last pose extrapolated by its
-velocity (so the Newton iteration starts within micrometres). A message that the robot cannot have
-reached from the last one (implied joint speed above ``seed_speed_limit``, a stamp that goes back or
-jumps more than ``MAX_EXTRAPOLATION``: a restart, an encoder glitch, a bag that loops, a simulator
-reset) is solved cold instead, and the DGM accepts only the robot's own assembly (elbow-out, plate
-angle in range: ``Kinematics.dgm_one``), so a jump never yields a wrong pose. The pose is published
-as ``tcp_pose``
+velocity (so the Newton iteration starts within micrometres). A message that the robot cannot
+have reached from the last one (implied joint speed above ``seed_speed_limit``, a stamp that goes
+back or jumps more than ``MAX_EXTRAPOLATION``: a restart, an encoder glitch, a bag that loops, a
+simulator reset) is solved cold instead, and the DGM accepts only the robot's own assembly
+(elbow-out, plate angle in range: ``Kinematics.dgm_one``), so a jump never yields a wrong pose.
+The pose is published as ``tcp_pose``
 (geometry_msgs/PoseStamped in ``par4_base``: the tool point and the tool yaw (−1)^α ρ θ). Malformed
 or non-finite joint states are dropped with a throttled warning, never published as a pose.
 ``robot_markers`` (visualization_msgs/MarkerArray: arms, forearms, both half-plates, tool) are
