@@ -15,7 +15,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 def report(
     name: str, header: Sequence[str], rows: Sequence[Sequence[object]], **meta: object
 ) -> Path:
-    """Print ``rows`` as a table under ``header``, save them as JSON and return its path."""
+    """Print ``rows`` as a table under ``header`` (and ``meta["note"]``), save them as JSON and
+    return its path."""
     cells = [[_fmt(c) for c in header]] + [[_fmt(c) for c in row] for row in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
     print(f"\n## {name}")
@@ -28,6 +29,8 @@ def report(
         )
         if k == 0:
             print("  ".join("-" * w for w in widths))
+    if "note" in meta:
+        print(f"  note: {meta['note']}")
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / f"{name}.json"
     payload = {

@@ -23,10 +23,10 @@ from .limits import JointLimitSet, require_within_limits
 from .paths import CompositePath, cycle_path, half_ellipse_path, plate_angle_change
 from .ruckig_moves import AxisLimits, cartesian_move
 from .timelaws import SineRampLaw, TimeLaw, adaptive_law_on_path
-from .topp import ToppLimits, time_optimal_law
+from .topp import ToppLimits, time_optimal_law, torque_minimal_law
 from .trajectory import PathTrajectory, Trajectory, TrajectorySamples
 
-__all__ = ["Law", "MoveOptions", "PlannedMove", "adaptive_law_for", "plan_move"]
+__all__ = ["Law", "MoveOptions", "PathShape", "PlannedMove", "adaptive_law_for", "plan_move"]
 
 
 class Law(str, Enum):
@@ -36,6 +36,15 @@ class Law(str, Enum):
     TIME_OPTIMAL = "time_optimal"  # clothoids + time-optimal law (topp.py)
     SINE_RAMP = "sine_ramp"  # half ellipse + sine/ramp (baseline, (4.6)–(4.7), annex I)
     RUCKIG = "ruckig"  # straight Cartesian lines with stops, Ruckig (baseline)
+    # the smallest peak torque in a given time (``duration``): topp.torque_minimal_law
+    TORQUE_MINIMAL = "torque_minimal"
+
+
+class PathShape(str, Enum):
+    """The geometric path of a move (``MoveOptions.path``)."""
+
+    CLOTHOID = "clothoid"  # straight lines joined by clothoid corners (§4.1.3.1)
+    HALF_ELLIPSE = "half_ellipse"  # the baseline's half ellipse (4.6)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,10 +57,17 @@ class MoveOptions:
         a_max: Cartesian acceleration bound incl. centripetal [m/s²] (time-optimal, Ruckig), the
             straight-line acceleration a₃ and the corner bound of (4.18) (adaptive), the
             curvilinear acceleration (sine/ramp).
-        j_max: jerk bound [m/s³] (time-optimal: path jerk; Ruckig: per axis).
+        j_max: jerk bound [m/s³]: time-optimal and torque-minimal laws: the path jerk |s⃛| (the
+            tool's Cartesian jerk can be several times larger below 5e4: see
+            ``cartesian_jerk_max``); Ruckig: per axis.
+        cartesian_jerk_max: time-optimal law only: also bound the tool's Cartesian jerk ‖x⃛‖
+            [m/s³] (None: not bounded; costs a search over the path-jerk bound, ~0.3 s).
         v_max: cruise speed [m/s] (sine/ramp k_v, Ruckig).
         corner_speed_factor: v₂ = factor √(a_max r_min) (adaptive law, (4.18) needs < 1).
-        duration: sine/ramp only: stretch the law to this duration [s] (equal-time comparisons).
+        duration: sine/ramp: stretch the law to this duration [s] (equal-time comparisons);
+            torque-minimal: the duration to meet (required).
+        path: the path shape (None: half ellipse for sine/ramp, clothoids otherwise; Ruckig
+            moves are straight lines).
         period: control period of the resolved samples [s].
         check_limits: reject motions beyond joint position/speed/acceleration/torque limits.
         torque_limit: motor torque bound [N·m] (default: the drives' peak rating).
@@ -68,6 +84,8 @@ class MoveOptions:
     period: float = 1e-3
     check_limits: bool = True
     torque_limit: float | None = None
+    cartesian_jerk_max: float | None = None
+    path: PathShape | None = None
 
 
 @dataclass(frozen=True)
@@ -84,16 +102,16 @@ class PlannedMove:
         return self.trajectory.duration
 
     def summary(self) -> dict[str, float]:
-        """Peak figures: duration, Cartesian acceleration/jerk/speed, joint speed, torques."""
-        s = self.samples
-        peak_tau = np.max(np.abs(s.tau), axis=0)
+        """Peak figures (exact: ``Trajectory.peaks``, not the 1 ms samples): duration, Cartesian
+        acceleration/jerk/speed, joint speed, torques, and the planning time."""
+        p = self.trajectory.peaks()
         return {
             "duration": self.duration,
-            "peak_acceleration": float(s.cartesian_acceleration.max()),
-            "peak_jerk": float(s.cartesian_jerk.max()),
-            "peak_speed": float(s.cartesian_speed.max()),
-            "peak_joint_speed": float(np.max(np.abs(s.qd))),
-            **{f"peak_torque_{i + 1}": float(v) for i, v in enumerate(peak_tau)},
+            "peak_acceleration": p.acceleration,
+            "peak_jerk": p.jerk,
+            "peak_speed": p.speed,
+            "peak_joint_speed": p.joint_speed,
+            **{f"peak_torque_{i + 1}": float(v) for i, v in enumerate(p.torque)},
             "planning_time": self.planning_time,
         }
 
@@ -153,7 +171,10 @@ def plan_move(
         lim = AxisLimits(options.v_max, options.a_max, options.j_max)
         traj = cartesian_move(np.r_[p0, th0], np.r_[p1, th1], lim, dyn, payload=payload)
     else:
-        if law is Law.SINE_RAMP:
+        shape = options.path
+        if shape is None:
+            shape = PathShape.HALF_ELLIPSE if law is Law.SINE_RAMP else PathShape.CLOTHOID
+        if PathShape(shape) is PathShape.HALF_ELLIPSE:
             height = options.rise + options.corner
             path = half_ellipse_path(p0, p1, height, theta_start=th0, theta_end=th1)
         else:
@@ -169,6 +190,23 @@ def plan_move(
             tl = time_optimal_law(
                 path,
                 config,
+                ToppLimits(
+                    options.a_max,
+                    options.j_max,
+                    torque=options.torque_limit,
+                    cartesian_jerk=options.cartesian_jerk_max,
+                ),
+                kin=dyn.kin,
+                dyn=dyn,
+                payload=payload,
+            )
+        elif law is Law.TORQUE_MINIMAL:
+            if options.duration is None:
+                raise PlanningError("torque-minimal law: MoveOptions.duration is required")
+            tl, _ = torque_minimal_law(
+                path,
+                config,
+                options.duration,
                 ToppLimits(options.a_max, options.j_max, torque=options.torque_limit),
                 kin=dyn.kin,
                 dyn=dyn,

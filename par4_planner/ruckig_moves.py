@@ -122,8 +122,7 @@ class RuckigJointTrajectory(_RuckigMove):
         _, q, qd, qdd = self._pva(t)
         return (q[0], qd[0], qdd[0]) if np.ndim(t) == 0 else (q, qd, qdd)
 
-    def sample(self, period: float = 1e-3, *, check_limits: bool = False) -> TrajectorySamples:
-        t = self.times(period)
+    def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
         q, qd, qdd = self.at_time(t)
         kin = self.dynamics.kin
         X = kin.pose_from_joints(q)

@@ -42,20 +42,41 @@ from .paths import CompositePath
 from .timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
 from .trajectory import resolve_joints
 
-__all__ = ["PathConstraints", "ToppLimits", "time_optimal_law"]
+__all__ = [
+    "PathConstraints",
+    "ToppLimits",
+    "cartesian_jerk_peak",
+    "time_optimal_law",
+    "time_scaled",
+    "torque_minimal_law",
+]
 
 F64 = NDArray[np.float64]
+
+# Relative excess over a limit that the law's own check accepts (rounding at an active bound:
+# a straight segment at exactly a_max evaluates to a_max (1 + 1e-8)).
+LIMIT_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
 class ToppLimits:
-    """Limits for the time-optimal law (SI units; None = from the robot config)."""
+    """Limits for the time-optimal law (SI units; None = from the robot config or unbounded).
+
+    Attributes:
+        a_max: Cartesian acceleration bound incl. centripetal [m/s²].
+        j_max: bound on the *path* jerk |s⃛| [m/s³]. The tool's Cartesian jerk adds the
+            curvature terms 3 p'' ṡ s̈ + p''' ṡ³ and exceeds it at low values (7.4× at 5e3 on the
+            Adept cycle, within it from 5e4 up): use ``cartesian_jerk`` to bound that.
+        cartesian_jerk: bound on the tool's Cartesian jerk ‖x⃛‖ [m/s³] (None: not bounded).
+        joint_speed, joint_acceleration [rad/s, rad/s²], torque [N·m].
+    """
 
     a_max: float = 150.0
     j_max: float = 1e5
     joint_speed: float | None = None
     joint_acceleration: float | None = None
     torque: float | None = None
+    cartesian_jerk: float | None = None
 
 
 @dataclass(frozen=True)
@@ -432,6 +453,10 @@ def time_optimal_law(
     """
     kin = kin or Kinematics(config)
     dyn = dyn or Dynamics(config, kin)
+    if limits.cartesian_jerk is not None:
+        return _cartesian_jerk_bounded(
+            path, config, limits, kin, dyn, payload, ds, max_rounds, accel_fraction
+        )
     S = path.length
     if S <= 1e-9:
         raise PlanningError("time-optimal law: zero-length path (nothing to move)")
@@ -442,6 +467,10 @@ def time_optimal_law(
     # duration ≈ 2√(S/a), the total 2√(S/a) + 2a/j_max is smallest at a = (j_max √S / 2)^(2/3):
     # for short moves or low jerk bounds, accelerating less is faster.
     a_best = (limits.j_max * math.sqrt(S) / 2.0) ** (2.0 / 3.0)
+    if accel_fraction is not None and not 0.0 < accel_fraction <= 1.0:
+        raise PlanningError(f"time-optimal law: accel_fraction {accel_fraction} must be in (0, 1]")
+    # The search starts at 99 % of the bounds: at 100 % the rounds of speed-cap lowering that
+    # follow the jerk filter settle lower (0.1200 s against 0.1198 s one way at 147 m/s², 1e6).
     fraction = min(0.99, a_best / limits.a_max) if accel_fraction is None else accel_fraction
     best = _solve_at(pc0, path, fraction, limits.j_max, ds, max_rounds)
     if accel_fraction is None:
@@ -464,6 +493,84 @@ def time_optimal_law(
             _, use = pc0.use_profile(pulse, path)
             if use.max() <= 1.0:
                 return pulse
+    return best
+
+
+def cartesian_jerk_peak(path: CompositePath, law: TimeLaw, step: float = 1e-5) -> float:
+    """Largest ‖x⃛‖ = ‖p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³‖ [m/s³] of ``law`` on ``path``.
+
+    Evaluated every ``step`` [s] and on both sides of every break of a ``CubicLaw`` (where s⃛
+    jumps).
+    """
+    t = np.linspace(0.0, law.duration, max(2, math.ceil(law.duration / step) + 1))
+    if isinstance(law, CubicLaw):
+        b = law.t - law.t[0]
+        eps = 1e-12 * max(1.0, law.duration)
+        t = np.concatenate(
+            [t, np.clip(b - eps, 0, law.duration), np.clip(b + eps, 0, law.duration)]
+        )
+    s, v, a, j = law.evaluate(t)
+    e = path.evaluate(s)
+    jerk = e.dp * j[:, None] + 3 * e.ddp * (v * a)[:, None] + e.dddp * (v**3)[:, None]
+    return float(np.linalg.norm(jerk, axis=1).max())
+
+
+def _cartesian_jerk_bounded(
+    path: CompositePath,
+    config: RobotConfig,
+    limits: ToppLimits,
+    kin: Kinematics,
+    dyn: Dynamics,
+    payload: Payload | None,
+    ds: float,
+    max_rounds: int,
+    accel_fraction: float | None,
+) -> TimeLaw:
+    """The time-optimal law whose Cartesian jerk stays within ``limits.cartesian_jerk``.
+
+    The curvature terms of the Cartesian jerk fall with the path speed and acceleration, which
+    fall with the path-jerk bound: bisect the path-jerk bound (log scale, 1 % resolution) for
+    the largest one whose law keeps ‖x⃛‖ ≤ the bound (measured by ``cartesian_jerk_peak``).
+    """
+    cj = limits.cartesian_jerk
+    assert cj is not None
+    if not (math.isfinite(cj) and cj > 0):
+        raise PlanningError(f"time-optimal law: cartesian_jerk {cj} must be finite and > 0")
+
+    def solve(j: float) -> tuple[TimeLaw, float]:
+        lim = replace(limits, j_max=j, cartesian_jerk=None)
+        law = time_optimal_law(
+            path, config, lim, kin=kin, dyn=dyn, payload=payload, ds=ds,
+            max_rounds=max_rounds, accel_fraction=accel_fraction,
+        )  # fmt: skip
+        return law, cartesian_jerk_peak(path, law)
+
+    def ok(peak: float) -> bool:
+        return peak <= cj * (1 + LIMIT_TOLERANCE)
+
+    hi = limits.j_max
+    law, peak = solve(hi)
+    if ok(peak):
+        return law
+    lo = hi
+    for _ in range(20):  # a path-jerk bound low enough
+        lo /= 4.0
+        law, peak = solve(lo)
+        if ok(peak):
+            break
+    else:
+        raise PlanningError(
+            f"time-optimal law: no path-jerk bound down to {lo:.3g} m/s³ keeps the Cartesian "
+            f"jerk within {cj:.3g} m/s³ (still {peak:.3g})"
+        )
+    best = law
+    while hi / lo > 1.01:
+        mid = math.sqrt(lo * hi)
+        cand, peak = solve(mid)
+        if ok(peak):
+            lo, best = mid, cand
+        else:
+            hi = mid
     return best
 
 
@@ -517,8 +624,10 @@ def _solve_at(
         tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
         law = _box_filtered(tk, s, v, acc, T_j)
         s_chk, ratios = pc0.use_by_constraint(law, path)
-        worst = max(float(r.max()) for r in ratios.values())
-        if worst <= 1.0:
+        worst_name, worst = max(
+            ((k, float(r.max())) for k, r in ratios.items()), key=lambda kv: kv[1]
+        )
+        if worst <= 1.0 + LIMIT_TOLERANCE:
             return law
         # The filter carried speed or acceleration from one place into a tighter one. Fix it
         # where it happened, over the distance the filter mixes (v T_j each side):
@@ -542,6 +651,83 @@ def _solve_at(
             need = _local_factor(s, s_chk, other, 0.5, reach)
             cap = np.minimum(cap, np.where(need < 1.0, v * need, cap))
     raise PlanningError(
-        f"time-optimal law: limits still exceeded by {100 * (worst - 1):.2f} % after "
+        f"time-optimal law: {worst_name} still exceeded by {100 * (worst - 1):.3g} % after "
         f"{max_rounds} rounds of lowering the speed cap"
     )
+
+
+def time_scaled(law: CubicLaw, duration: float) -> CubicLaw:
+    """``law`` slowed down uniformly to last ``duration`` [s] (≥ its own): t' = k t, k ≥ 1.
+
+    s(t) keeps its values at the scaled times; v, a and s⃛ scale by 1/k, 1/k², 1/k³, so every
+    load that grows with speed or acceleration only decreases.
+    """
+    k = duration / law.duration
+    if k < 1.0 - 1e-12:
+        raise PlanningError(
+            f"time scaling: {law.duration:.6f} s cannot be sped up to {duration:.6f} s"
+        )
+    t0 = law.t[0]
+    return CubicLaw(t0 + (law.t - t0) * k, law.s, law.v / k, law.a / k**2, law.j / k**3)
+
+
+def torque_minimal_law(
+    path: CompositePath,
+    config: RobotConfig,
+    duration: float,
+    limits: ToppLimits = ToppLimits(),
+    *,
+    kin: Kinematics | None = None,
+    dyn: Dynamics | None = None,
+    payload: Payload | None = None,
+    ds: float = 2.5e-4,
+    rel_tol: float = 1e-4,
+) -> tuple[CubicLaw, float]:
+    """The law on ``path`` that takes ``duration`` [s] with the smallest peak motor torque.
+
+    The time-optimal law under a torque limit τ (``limits`` otherwise: acceleration, jerk, joint
+    speed and acceleration still hold) is the fastest motion whose peak torque is ≤ τ; its
+    duration falls as τ grows. τ is found by bisection until the law just takes ``duration``
+    (relative width ``rel_tol``), and the law at the upper end is then slowed uniformly to
+    ``duration`` exactly (``time_scaled``: loads only fall). With ``limits`` out of the way
+    (large a_max and j_max) this is the physical bound: no law on this path is faster at a
+    lower peak torque, up to the grid ``ds`` (refine it until the torque stops moving).
+
+    Returns:
+        (law, τ) with τ [N·m] the torque limit the law was solved under (its achieved peak is
+        at most τ; measure it on the resolved trajectory).
+
+    Raises:
+        PlanningError: ``duration`` is shorter than the fastest law under ``limits`` (names
+            both), or the path cannot be solved.
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise PlanningError(f"torque-minimal law: duration {duration} s must be finite and > 0")
+    kin = kin or Kinematics(config)
+    dyn = dyn or Dynamics(config, kin)
+    hi = limits.torque if limits.torque is not None else config.drives.torque_peak
+
+    def solve(tau: float) -> CubicLaw | None:
+        try:
+            return time_optimal_law(
+                path, config, replace(limits, torque=tau), kin=kin, dyn=dyn, payload=payload, ds=ds
+            )
+        except PlanningError:
+            return None  # this torque cannot even hold the path (gravity, friction)
+
+    best = solve(hi)
+    if best is None or best.duration > duration:
+        fastest = "no law" if best is None else f"the fastest law takes {best.duration:.5f} s"
+        raise PlanningError(
+            f"torque-minimal law: {duration:.5f} s is too short: under the limits "
+            f"(torque {hi:.1f} N m, a_max {limits.a_max}, j_max {limits.j_max}) {fastest}"
+        )
+    lo = 0.0
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        law = solve(mid)
+        if law is not None and law.duration <= duration:
+            hi, best = mid, law
+        else:
+            lo = mid
+    return time_scaled(best, duration), hi

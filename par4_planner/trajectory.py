@@ -22,8 +22,10 @@ from .paths import CompositePath
 from .timelaws import TimeLaw
 
 __all__ = [
+    "PEAK_STEP",
     "CartesianSamples",
     "PathTrajectory",
+    "Peaks",
     "Trajectory",
     "TrajectorySamples",
     "resolve_joints",
@@ -73,6 +75,23 @@ class TrajectorySamples:
         return np.linalg.norm(self.Xd[:, :3], axis=1)
 
 
+# Sampling step [s] of ``Trajectory.peaks``.
+PEAK_STEP = 1e-5
+
+
+@dataclass(frozen=True)
+class Peaks:
+    """Peak figures of a motion: duration [s], Cartesian ‖a‖ [m/s²] (incl. centripetal), ‖j‖
+    [m/s³], ‖v‖ [m/s], joint speed [rad/s] and per-joint |τ| [N·m] (4,)."""
+
+    duration: float
+    acceleration: float
+    jerk: float
+    speed: float
+    joint_speed: float
+    torque: F64
+
+
 class Trajectory:
     """Base class: subclasses give ``duration`` and ``cartesian(t)`` or override ``sample``."""
 
@@ -102,6 +121,33 @@ class Trajectory:
         qd, qdd = kin.joint_acceleration(c.X, q, c.Xd, c.Xdd)
         return (q[0], qd[0], qdd[0]) if scalar else (q, qd, qdd)
 
+    def peaks(self, step: float = PEAK_STEP) -> Peaks:
+        """Peak figures of the whole motion: sampled every ``step`` [s], then each figure's
+        largest sample refined on a grid 100× finer over ± one step around it.
+
+        The 1 ms control samples miss the peaks between them (torque ~1 N·m low on the Adept
+        cycle); these agree with a 5 µs sampling to 1e-4 (test_bounds).
+        """
+
+        def figures(s: TrajectorySamples) -> F64:
+            cols = [s.cartesian_acceleration, s.cartesian_jerk, s.cartesian_speed]
+            return np.column_stack([*cols, np.abs(s.qd).max(axis=1), np.abs(s.tau)])
+
+        t = self.times(step)
+        f = figures(self.sample_at(t))
+        best = f.max(axis=0)
+        for k in set(np.argmax(f, axis=0).tolist()):
+            fine = np.linspace(max(t[k] - step, 0.0), min(t[k] + step, self.duration), 201)
+            best = np.maximum(best, figures(self.sample_at(fine)).max(axis=0))
+        return Peaks(
+            duration=self.duration,
+            acceleration=float(best[0]),
+            jerk=float(best[1]),
+            speed=float(best[2]),
+            joint_speed=float(best[3]),
+            torque=best[4:8],
+        )
+
     def sample(self, period: float = 1e-3, *, check_limits: bool = False) -> TrajectorySamples:
         """Resolve the trajectory at ``period`` [s]: IGM, Jacobians and the dynamic model.
 
@@ -109,7 +155,10 @@ class Trajectory:
             KinematicsError: a sample leaves the reachable workspace (or the joint limits when
                 ``check_limits``).
         """
-        t = self.times(period)
+        return self.sample_at(self.times(period), check_limits=check_limits)
+
+    def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
+        """Resolve the trajectory at the increasing times ``t`` [s] (see ``sample``)."""
         c = self.cartesian(t)
         q, qd, qdd, tau = resolve_joints(
             self.dynamics, c.X, c.Xd, c.Xdd, payload=self.payload, check_limits=check_limits
