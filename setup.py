@@ -26,8 +26,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "driver = par4_driver.nodes.driver:main",
-            "state = par4_driver.nodes.state:main",
+            "driver = par4_driver.ros.nodes.driver:main",
+            "state = par4_driver.ros.nodes.state:main",
+            "demo = par4_planner.tools.demo:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

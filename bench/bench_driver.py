@@ -27,13 +27,13 @@ import numpy as np
 from benchlib import report
 from diagnostic_msgs.msg import DiagnosticArray
 
-from par4_driver.config import load_robot_config
-from par4_driver.control import execution_limits
-from par4_driver.dynamics import Dynamics
-from par4_driver.execution import JOINT_NAMES as JOINTS
-from par4_driver.execution import plan_from_points
-from par4_planner.cycle import MoveOptions, plan_move
-from par4_planner.tools.client import StackClient, start_node, stop_node
+from par4_driver.control.controller import execution_limits
+from par4_driver.control.execution import plan_from_points
+from par4_driver.model.config import JOINT_NAMES as JOINTS
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.cycle import MoveOptions, plan_move
+from par4_planner.ros.client import StackClient, start_node, stop_node
 from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
 
 

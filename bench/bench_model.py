@@ -19,10 +19,10 @@ import numpy as np
 from benchlib import report, timeit  # bench/ is on sys.path: scripts run from this folder
 from scipy.optimize import root
 
-from par4_driver.config import load_robot_config
-from par4_driver.dynamics import Dynamics
-from par4_driver.kinematics import Kinematics
-from par4_driver.workspace import random_workspace_poses
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.workspace import random_workspace_poses
 
 
 def scipy_dgm(kin: Kinematics, q: np.ndarray, seed: np.ndarray) -> np.ndarray:

@@ -21,21 +21,22 @@ from itertools import pairwise
 import numpy as np
 from benchlib import RESULTS, report
 
-from par4_driver.config import load_robot_config
-from par4_driver.dynamics import Dynamics
+from par4_driver.control.moves import AxisLimits
 from par4_driver.errors import PlanningError
-from par4_planner.cycle import Law, MoveOptions, PathShape, plan_move
-from par4_planner.paths import cycle_path
-from par4_planner.ruckig_moves import AxisLimits, cartesian_move
-from par4_planner.timelaws import CubicLaw
-from par4_planner.topp import (
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
+from par4_planner.motion.paths import cycle_path
+from par4_planner.motion.ruckig_moves import cartesian_move
+from par4_planner.motion.timelaws import CubicLaw
+from par4_planner.motion.topp import (
     ToppLimits,
     cartesian_jerk_peak,
     time_optimal_law,
     time_scaled,
     torque_minimal_law,
 )
-from par4_planner.trajectory import PathTrajectory
+from par4_planner.motion.trajectory import PathTrajectory
 
 A_MAX, J_MAX = 150.0, 1e5
 Z = -0.7

@@ -1,6 +1,6 @@
 # Par4, optimised design (thesis §4.2.2, Table 4.1) with the symmetric plate of the industrial
 # version. Units: SI (m, rad, s, kg, N m); keys ending in _deg are degrees. Loaded by
-# par4_driver.config.load_robot_config; unknown keys are errors.
+# par4_driver.model.config.load_robot_config; unknown keys are errors.
 name: par4
 geometry:
   arm_length: 0.375            # L [m]

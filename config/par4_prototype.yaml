@@ -1,6 +1,6 @@
 # Par4, first prototype (thesis §2.2.5): L = 0.35 m, l = 0.80 m, workspace 0.95 m x 0.35 m.
 # Units: SI (m, rad, s, kg, N m); keys ending in _deg are degrees. Loaded by
-# par4_driver.config.load_robot_config; unknown keys are errors. Original plate.
+# par4_driver.model.config.load_robot_config; unknown keys are errors. Original plate.
 name: par4_prototype
 geometry:
   arm_length: 0.35             # L [m]

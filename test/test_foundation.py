@@ -17,14 +17,15 @@ from rosutil import wait_until
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from par4_driver.ros_compat import ActionClient
+from par4_driver.model.config import JOINT_NAMES
+from par4_driver.ros.compat import ActionClient
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TrackedObject, TrackedObjectArray
 from par4_msgs.srv import RequestPick
-from par4_planner.bags import par4_typestore
+from par4_planner.bags.typestore import par4_typestore
 
 PEER = Path(__file__).parent / "peers" / "foundation_peer.py"
-JOINTS = ["joint_1", "joint_2", "joint_3", "joint_4"]
+JOINTS = list(JOINT_NAMES)
 
 
 def make_objects(seq: int) -> TrackedObjectArray:

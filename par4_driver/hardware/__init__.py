@@ -4,7 +4,7 @@ Plugins are found through the Python entry-point group ``par4_driver.hardware`` 
 so a third party adds an EtherCAT or CANopen plugin without touching the driver.
 """
 
-from .interface import (
+from par4_driver.hardware.interface import (
     HardwareInterface,
     JointCommand,
     JointReading,

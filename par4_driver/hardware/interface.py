@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import RobotConfig
-from ..errors import HardwareError
+from par4_driver.errors import HardwareError
+from par4_driver.model.config import RobotConfig
 
 __all__ = [
     "ENTRY_POINT_GROUP",

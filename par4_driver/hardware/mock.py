@@ -27,10 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from ..config import RobotConfig
-from ..dynamics import Dynamics
-from ..errors import HardwareError
-from .interface import HardwareInterface, JointCommand, JointReading, ReturnType
+from par4_driver.errors import HardwareError
+from par4_driver.hardware.interface import (
+    HardwareInterface,
+    JointCommand,
+    JointReading,
+    ReturnType,
+)
+from par4_driver.model.config import RobotConfig
+from par4_driver.model.dynamics import Dynamics
 
 __all__ = ["MockHardware", "MockParams"]
 

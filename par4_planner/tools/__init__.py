@@ -1,1 +1,1 @@
-"""Command-line tools that talk to the running stack (use rclpy): demo, client helpers."""
+"""Command-line tools on the running stack (use rclpy through ``par4_planner.ros``): the demo."""

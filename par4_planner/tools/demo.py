@@ -21,11 +21,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from par4_driver.config import default_config_path, load_robot_config
-from par4_driver.dynamics import Dynamics
-
-from ..cycle import Law, MoveOptions, plan_move
-from .client import StackClient, start_node, stop_node
+from par4_driver.model.config import default_config_path, load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
+from par4_planner.ros.client import StackClient, start_node, stop_node
 
 PICK = np.array([-0.1525, 0.0, -0.65, 0.0])
 PLACE = np.array([0.1525, 0.0, -0.65, 0.0])
@@ -154,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def concatenate(a, b):
     """One trajectory: ``a`` then ``b`` (b starts where a ends, at rest)."""
-    from ..trajectory import TrajectorySamples
+    from par4_planner.motion.trajectory import TrajectorySamples
 
     fields = ("X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd", "tau")
     return TrajectorySamples(

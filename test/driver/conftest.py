@@ -6,8 +6,8 @@ import pytest
 from driver_helpers import DriverClient, params_file
 from rosutil import spinning
 
-from par4_driver.config import load_robot_config
-from par4_driver.dynamics import Dynamics
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
 
 
 @pytest.fixture(scope="session")

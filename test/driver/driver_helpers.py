@@ -11,15 +11,16 @@ from rosutil import REPO, wait_until
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from par4_driver.conversions import point_msg, seconds_to_duration
-from par4_driver.dynamics import Dynamics
-from par4_driver.ros_compat import ActionClient
+from par4_driver.model.config import JOINT_NAMES
+from par4_driver.model.dynamics import Dynamics
+from par4_driver.ros.compat import ActionClient
+from par4_driver.ros.conversions import point_msg, seconds_to_duration
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import TimedOutput
-from par4_planner.cycle import Law, MoveOptions, plan_move
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 NODES_YAML = REPO / "config" / "nodes.yaml"
-JOINTS = ["joint_1", "joint_2", "joint_3", "joint_4"]
+JOINTS = list(JOINT_NAMES)
 PICK = np.array([-0.1525, 0.0, -0.625, 0.0])
 PLACE = np.array([0.1525, 0.0, -0.625, 0.0])
 
@@ -143,7 +144,7 @@ def output(t: float, name: str, value: bool) -> TimedOutput:
 
 def make_controller(dyn: Dynamics, fidelity: str = "ideal", **params):
     """A ROS-free Controller on an active mock, enabled at t = 0; returns (controller, mock)."""
-    from par4_driver.control import Controller, ControllerParams
+    from par4_driver.control.controller import Controller, ControllerParams
     from par4_driver.hardware.mock import MockHardware
 
     hw = MockHardware()

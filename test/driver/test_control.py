@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from driver_helpers import PICK, PLACE, adept_from_home, make_controller
 
-from par4_driver.control import GoalStatus, Mode
-from par4_driver.execution import GoalRejected, ResultCode, plan_from_points
-from par4_planner.cycle import Law, MoveOptions, plan_move
+from par4_driver.control.controller import GoalStatus, Mode
+from par4_driver.control.execution import GoalRejected, ResultCode, plan_from_points
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 DT = 1e-3
 

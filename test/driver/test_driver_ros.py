@@ -29,9 +29,9 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from par4_driver.conversions import point_msg
-from par4_driver.execution import ResultCode
-from par4_planner.cycle import Law, MoveOptions, plan_move
+from par4_driver.control.execution import ResultCode
+from par4_driver.ros.conversions import point_msg
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 
 def test_lifecycle_transitions(ros_process, ros_node, tmp_path) -> None:

@@ -11,17 +11,18 @@ import numpy as np
 import pytest
 from driver_helpers import PICK, PLACE, make_controller
 
-from par4_driver.control import GoalStatus, Mode
-from par4_driver.execution import (
+from par4_driver.control.controller import GoalStatus, Mode
+from par4_driver.control.execution import (
     GoalRejected,
     ResultCode,
     check_tolerances,
     plan_from_points,
 )
-from par4_planner.cycle import Law, MoveOptions, plan_move
+from par4_driver.model.config import JOINT_NAMES
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 DT = 1e-3
-NAMES = ["joint_1", "joint_2", "joint_3", "joint_4"]
+NAMES = list(JOINT_NAMES)
 
 
 def make(dyn, fidelity: str = "ideal", **params):
@@ -284,7 +285,7 @@ def test_a_splice_beyond_the_torque_limit_is_refused(dyn) -> None:
 def test_assembly_check_has_no_false_rejections(dyn) -> None:
     """The assembly check accepts every pose of the workspace (its IGM joints), finds the pose
     the IGM came from, and refuses joint vectors that cannot close."""
-    from par4_driver.workspace import random_workspace_poses
+    from par4_driver.model.workspace import random_workspace_poses
 
     X = random_workspace_poses(dyn.config, 5000, seed=11)
     q = dyn.kin.joints_from_pose(X)

@@ -15,12 +15,13 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from par4_driver.control import Controller, ControllerParams, Mode
-from par4_driver.execution import GoalRejected, ResultCode, plan_from_points
+from par4_driver.control.controller import Controller, ControllerParams, Mode
+from par4_driver.control.execution import GoalRejected, ResultCode, plan_from_points
 from par4_driver.hardware.mock import MockHardware
+from par4_driver.model.config import JOINT_NAMES
 
 DT = 1e-3
-NAMES = ["joint_1", "joint_2", "joint_3", "joint_4"]
+NAMES = list(JOINT_NAMES)
 EXAMPLES = int(os.environ.get("PAR4_HYPOTHESIS_EXAMPLES", "30"))
 
 offsets = st.tuples(

@@ -17,8 +17,8 @@ from rcl_interfaces.srv import SetParameters
 from rosutil import wait_until
 from trajectory_msgs.msg import JointTrajectory
 
-from par4_driver.conversions import point_msg
-from par4_driver.execution import ResultCode
+from par4_driver.control.execution import ResultCode
+from par4_driver.ros.conversions import point_msg
 from par4_msgs.action import ExecuteTrajectory
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from model_helpers import random_poses
 
-from par4_driver.config import RobotConfig, load_robot_config
-from par4_driver.kinematics import Kinematics
-from par4_driver.workspace import nominal_workspace_samples
+from par4_driver.model.config import RobotConfig, load_robot_config
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.workspace import nominal_workspace_samples
 
 
 @pytest.fixture(scope="session")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from par4_driver.config import RobotConfig
-from par4_driver.workspace import random_workspace_poses
+from par4_driver.model.config import RobotConfig
+from par4_driver.model.workspace import random_workspace_poses
 
 
 def random_poses(config: RobotConfig, n: int, seed: int = 0) -> np.ndarray:

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from par4_driver.config import PlateVariant, load_robot_config, robot_config_from_dict
 from par4_driver.errors import ConfigError
+from par4_driver.model.config import PlateVariant, load_robot_config, robot_config_from_dict
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from model_helpers import random_poses
 
-from par4_driver.config import Payload, RobotConfig
-from par4_driver.dynamics import Dynamics
+from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.dynamics import Dynamics
 
 
 def _frictionless(config: RobotConfig, payload: float = 2.0) -> RobotConfig:

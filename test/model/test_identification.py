@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from par4_driver.config import Payload, RobotConfig
-from par4_driver.dynamics import Dynamics
 from par4_driver.errors import Par4Error
-from par4_driver.identification import CHI_NAMES, filter_and_differentiate, identify
+from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.identification import CHI_NAMES, filter_and_differentiate, identify
 
 
 def exciting_motion(t: np.ndarray):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from model_helpers import random_poses
 
-from par4_driver.config import JointLimits, RobotConfig
 from par4_driver.errors import KinematicsError
-from par4_driver.kinematics import Kinematics
+from par4_driver.model.config import JointLimits, RobotConfig
+from par4_driver.model.kinematics import Kinematics
 
 # ROBOT_MODEL.md reference table (default parameters).
 REFERENCE = [

@@ -8,15 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from par4_driver.config import RobotConfig
-from par4_driver.kinematics import Kinematics
-from par4_driver.singularity import (
+from par4_driver.model.config import RobotConfig
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.singularity import (
     MINOR_TRIPLES,
     internal_jacobian,
     internal_minors,
     singularity_margins,
 )
-from par4_driver.workspace import plot_workspace_map, workspace_map
+from par4_driver.model.workspace import plot_workspace_map, workspace_map
 
 
 def test_no_singularity_inside_nominal_workspace(kin: Kinematics, workspace_poses) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from par4_driver.config import RobotConfig, load_robot_config
-from par4_driver.dynamics import Dynamics
+from par4_driver.model.config import RobotConfig, load_robot_config
+from par4_driver.model.dynamics import Dynamics
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from par4_driver.config import RobotConfig
+from par4_driver.model.config import RobotConfig
 
 ADEPT = (np.array([-0.1525, 0.0, -0.7, 0.0]), np.array([0.1525, 0.0, -0.7, 0.0]))
 

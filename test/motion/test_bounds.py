@@ -8,16 +8,16 @@ import pytest
 from motion_helpers import ADEPT
 
 from par4_driver.errors import PlanningError
-from par4_planner.cycle import Law, MoveOptions, PathShape, plan_move
-from par4_planner.paths import cycle_path
-from par4_planner.topp import (
+from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
+from par4_planner.motion.paths import cycle_path
+from par4_planner.motion.topp import (
     ToppLimits,
     cartesian_jerk_peak,
     time_optimal_law,
     time_scaled,
     torque_minimal_law,
 )
-from par4_planner.trajectory import PathTrajectory
+from par4_planner.motion.trajectory import PathTrajectory
 
 
 @pytest.fixture(scope="module")

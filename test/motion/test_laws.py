@@ -9,10 +9,10 @@ import pytest
 from motion_helpers import ADEPT, random_pairs
 
 from par4_driver.errors import PlanningError
-from par4_planner.cycle import Law, MoveOptions, adaptive_law_for, plan_move
-from par4_planner.paths import cycle_path
-from par4_planner.timelaws import AdaptiveLaw, SineRampLaw, synchronise_sine_ramp
-from par4_planner.topp import ToppLimits, time_optimal_law
+from par4_planner.motion.cycle import Law, MoveOptions, adaptive_law_for, plan_move
+from par4_planner.motion.paths import cycle_path
+from par4_planner.motion.timelaws import AdaptiveLaw, SineRampLaw, synchronise_sine_ramp
+from par4_planner.motion.topp import ToppLimits, time_optimal_law
 
 
 def assert_continuous(law, breaks, *, jerk_bound=None, eps=1e-9) -> None:
@@ -139,7 +139,7 @@ def test_time_optimal_torque_limit_costs_only_what_it_binds(config, dyn) -> None
     (Regression: the forward pass once evaluated the torque rows above the speed cap, where they
     admit no acceleration, and stopped the motion: a limit 3 % above the peak cost 30 %.)
     """
-    from par4_planner.trajectory import PathTrajectory
+    from par4_planner.motion.trajectory import PathTrajectory
 
     path = cycle_path(ADEPT[0][:3], ADEPT[1][:3], rise=0.0, corner=0.025)
 

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from par4_driver.errors import PlanningError
-from par4_planner.paths import (
+from par4_planner.motion.paths import (
     ClothoidCorner,
     cycle_path,
     half_ellipse_path,
     plate_angle_change,
 )
-from par4_planner.paths import clothoid_series as series
+from par4_planner.motion.paths import clothoid_series as series
 
 
 def test_adept_corner_matches_motion_md() -> None:

@@ -8,15 +8,16 @@ import numpy as np
 import pytest
 from motion_helpers import ADEPT, random_pairs
 
-from par4_driver.config import JointLimits
-from par4_driver.dynamics import Dynamics
+from par4_driver.control.moves import AxisLimits
 from par4_driver.errors import PlanningError
-from par4_planner.cycle import Law, MoveOptions, plan_move
-from par4_planner.limits import JointLimitSet, LimitExceeded, check_limits
-from par4_planner.paths import cycle_path
-from par4_planner.ruckig_moves import AxisLimits, joint_move, stop_move
-from par4_planner.timelaws import SineRampLaw
-from par4_planner.trajectory import PathTrajectory
+from par4_driver.model.config import JointLimits
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
+from par4_planner.motion.limits import JointLimitSet, LimitExceeded, check_limits
+from par4_planner.motion.paths import cycle_path
+from par4_planner.motion.ruckig_moves import joint_move, stop_move
+from par4_planner.motion.timelaws import SineRampLaw
+from par4_planner.motion.trajectory import PathTrajectory
 
 
 @pytest.mark.parametrize("law", [Law.TIME_OPTIMAL, Law.ADAPTIVE])

@@ -58,9 +58,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from par4_driver.config import load_robot_config  # noqa: E402
-from par4_driver.kinematics import Kinematics  # noqa: E402
-from par4_driver.ros_compat import ActionClient  # noqa: E402
+from par4_driver.model.config import load_robot_config  # noqa: E402
+from par4_driver.model.kinematics import Kinematics  # noqa: E402
+from par4_driver.ros.compat import ActionClient  # noqa: E402
 from par4_msgs.action import ExecuteTrajectory  # noqa: E402
 
 R = ExecuteTrajectory.Result

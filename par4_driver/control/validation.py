@@ -28,16 +28,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .config import RobotConfig
-from .dynamics import Dynamics
-from .errors import ConfigError
-from .execution import (
+from par4_driver.control.execution import (
     JOINT_NAMES,
     ExecutionLimits,
     GoalRejected,
     JointTrajectoryPlan,
     ResultCode,
 )
+from par4_driver.errors import ConfigError
+from par4_driver.model.config import RobotConfig
+from par4_driver.model.dynamics import Dynamics
 
 __all__ = ["MAX_SAMPLES_PER_SEGMENT", "GoalBounds", "MotionChecker"]
 

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .config import RobotConfig
-from .errors import KinematicsError
+from par4_driver.errors import KinematicsError
+from par4_driver.model.config import RobotConfig
 
 __all__ = ["DgmResult", "IgmReport", "Kinematics"]
 

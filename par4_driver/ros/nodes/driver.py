@@ -9,8 +9,8 @@ activate it (lifecycle services, or ``auto_start: true``). Interfaces:
 - services ``enable`` (also clears a fault), ``stop`` (controlled Ruckig stop), ``home``
   (std_srvs/Trigger).
 
-The node only translates. Configure starts the control loop process (``loop_process.py``: the
-hardware plugin and ``par4_driver.control.Controller``, away from rclpy's interpreter lock);
+The node only translates. Configure starts the control loop process (``loop/process.py``: the
+hardware plugin and ``control.controller.Controller``, away from rclpy's interpreter lock);
 cleanup and shutdown stop the robot and end it.
 """
 
@@ -34,24 +34,28 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from par4_msgs.action import ExecuteTrajectory
-from par4_msgs.msg import TimedOutput
-
-from ..config import default_config_path, load_robot_config
-from ..control import ControllerParams, GoalStatus, execution_limits, motion_checker
-from ..conversions import (
+from par4_driver.control.controller import (
+    ControllerParams,
+    GoalStatus,
+    execution_limits,
+    motion_checker,
+)
+from par4_driver.control.execution import GoalRejected, ResultCode, check_tolerances
+from par4_driver.control.validation import GoalBounds
+from par4_driver.errors import Par4Error
+from par4_driver.hardware.interface import available_plugins, load_plugin
+from par4_driver.loop.process import GoalProxy, LoopClient, LoopSpec
+from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.ros.conversions import (
     duration_to_seconds,
     plan_from_msg,
     point_msg,
     seconds_to_duration,
     time_to_seconds,
 )
-from ..errors import Par4Error
-from ..execution import JOINT_NAMES, GoalRejected, ResultCode, check_tolerances
-from ..hardware.interface import available_plugins, load_plugin
-from ..kinematics import Kinematics
-from ..loop_process import GoalProxy, LoopClient, LoopSpec
-from ..validation import GoalBounds
+from par4_msgs.action import ExecuteTrajectory
+from par4_msgs.msg import TimedOutput
 
 #: parameters read at configure only: changing them while configured is refused with a reason
 AT_CONFIGURE = frozenset(

@@ -15,16 +15,21 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike
 
-from par4_driver.config import Payload, RobotConfig
-from par4_driver.dynamics import Dynamics
+from par4_driver.control.moves import AxisLimits
 from par4_driver.errors import PlanningError
-
-from .limits import JointLimitSet, require_within_limits
-from .paths import CompositePath, cycle_path, half_ellipse_path, plate_angle_change
-from .ruckig_moves import AxisLimits, cartesian_move
-from .timelaws import SineRampLaw, TimeLaw, adaptive_law_on_path
-from .topp import ToppLimits, time_optimal_law, torque_minimal_law
-from .trajectory import PathTrajectory, Trajectory, TrajectorySamples
+from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.limits import JointLimitSet, require_within_limits
+from par4_planner.motion.paths import (
+    CompositePath,
+    cycle_path,
+    half_ellipse_path,
+    plate_angle_change,
+)
+from par4_planner.motion.ruckig_moves import cartesian_move
+from par4_planner.motion.timelaws import SineRampLaw, TimeLaw, adaptive_law_on_path
+from par4_planner.motion.topp import ToppLimits, time_optimal_law, torque_minimal_law
+from par4_planner.motion.trajectory import PathTrajectory, Trajectory, TrajectorySamples
 
 __all__ = ["Law", "MoveOptions", "PathShape", "PlannedMove", "adaptive_law_for", "plan_move"]
 

@@ -21,7 +21,8 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import Par4Error
+from par4_driver.errors import Par4Error
+from par4_driver.model.config import JOINT_NAMES
 
 __all__ = [
     "ExecutionLimits",
@@ -34,7 +35,6 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
-JOINT_NAMES = ("joint_1", "joint_2", "joint_3", "joint_4")
 
 
 class ResultCode(IntEnum):

@@ -12,7 +12,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import Kinematics, _as_batch
+from par4_driver.model.kinematics import Kinematics, _as_batch
 
 __all__ = ["SingularityMargins", "internal_jacobian", "internal_minors", "singularity_margins"]
 

@@ -8,101 +8,37 @@ keeps the path a straight line) are offered as ``Trajectory`` objects.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization
-from ruckig import Trajectory as _RuckigTrajectory
 
-from par4_driver.config import Payload
-from par4_driver.dynamics import Dynamics
+from par4_driver.control.moves import (
+    AxisLimits,
+    JointMove,
+    RuckigTrajectory,
+    ruckig_trajectory,
+)
+from par4_driver.control.moves import joint_move as _joint_move
+from par4_driver.control.moves import stop_move as _stop_move
 from par4_driver.errors import PlanningError
+from par4_driver.model.config import Payload
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.trajectory import CartesianSamples, Trajectory, TrajectorySamples
 
-from .trajectory import CartesianSamples, Trajectory, TrajectorySamples
-
-__all__ = ["AxisLimits", "RuckigJointTrajectory", "cartesian_move", "joint_move", "stop_move"]
+__all__ = [
+    "RuckigCartesianTrajectory",
+    "RuckigJointTrajectory",
+    "cartesian_move",
+    "joint_move",
+    "stop_move",
+]
 
 F64 = NDArray[np.float64]
-
-
-@dataclass(frozen=True, slots=True)
-class AxisLimits:
-    """Per-axis speed, acceleration and jerk bounds (scalars apply to every axis)."""
-
-    velocity: float | Sequence[float]
-    acceleration: float | Sequence[float]
-    jerk: float | Sequence[float]
-
-    def arrays(self, dofs: int) -> tuple[list[float], list[float], list[float]]:
-        out = []
-        for name, val in (
-            ("velocity", self.velocity),
-            ("acceleration", self.acceleration),
-            ("jerk", self.jerk),
-        ):
-            arr = np.broadcast_to(np.asarray(val, dtype=float), (dofs,))
-            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-                raise PlanningError(f"ruckig: {name} limits {arr.tolist()} must be finite and > 0")
-            out.append(arr.tolist())
-        return out[0], out[1], out[2]
-
-
-def _state(a: ArrayLike | None, dofs: int, name: str) -> list[float]:
-    arr = np.zeros(dofs) if a is None else np.asarray(a, dtype=float)
-    if arr.shape != (dofs,) or not np.all(np.isfinite(arr)):
-        raise PlanningError(f"ruckig: {name} must be {dofs} finite values, got {np.asarray(a)}")
-    return arr.tolist()
-
-
-def _calculate(inp: InputParameter, dofs: int) -> _RuckigTrajectory:
-    traj = _RuckigTrajectory(dofs)
-    try:
-        result = Ruckig(dofs).calculate(inp, traj)
-    except RuntimeError as err:  # ruckig raises on invalid input
-        raise PlanningError(f"ruckig rejected the move: {err}") from err
-    if result not in (Result.Working, Result.Finished):
-        raise PlanningError(f"ruckig could not compute the move: {result}")
-    return traj
-
-
-def _ruckig(
-    p0: ArrayLike,
-    v0: ArrayLike | None,
-    a0: ArrayLike | None,
-    p1: ArrayLike | None,
-    v1: ArrayLike | None,
-    limits: AxisLimits,
-    dofs: int,
-    *,
-    velocity_control: bool = False,
-    phase_sync: bool = False,
-) -> _RuckigTrajectory:
-    inp = InputParameter(dofs)
-    inp.current_position = _state(p0, dofs, "current position")
-    inp.current_velocity = _state(v0, dofs, "current velocity")
-    inp.current_acceleration = _state(a0, dofs, "current acceleration")
-    vmax, amax, jmax = limits.arrays(dofs)
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = vmax, amax, jmax
-    if velocity_control:
-        inp.control_interface = ControlInterface.Velocity
-        inp.target_velocity = _state(v1, dofs, "target velocity")
-    else:
-        inp.target_position = _state(p1, dofs, "target position")
-        inp.target_velocity = _state(v1, dofs, "target velocity")
-    if phase_sync:
-        inp.synchronization = Synchronization.Phase
-    inp.target_acceleration = [0.0] * dofs
-    return _calculate(inp, dofs)
 
 
 class _RuckigMove(Trajectory):
     """A computed Ruckig trajectory, sampled per axis as (position, velocity, acceleration)."""
 
-    def __init__(
-        self, traj: _RuckigTrajectory, dynamics: Dynamics, payload: Payload | None = None
-    ):
+    def __init__(self, traj: RuckigTrajectory, dynamics: Dynamics, payload: Payload | None = None):
         self._traj = traj
         self.duration = float(traj.duration)
         self.dynamics = dynamics
@@ -116,7 +52,11 @@ class _RuckigMove(Trajectory):
 
 
 class RuckigJointTrajectory(_RuckigMove):
-    """A Ruckig move in joint space; poses come from the DGM when sampled."""
+    """A Ruckig move in joint space (``control.moves.JointMove``) as a planner trajectory: poses
+    come from the DGM when sampled."""
+
+    def __init__(self, move: JointMove, dynamics: Dynamics, payload: Payload | None = None):
+        super().__init__(move.ruckig, dynamics, payload)
 
     def at_time(self, t: ArrayLike) -> tuple[F64, F64, F64]:
         _, q, qd, qdd = self._pva(t)
@@ -154,7 +94,8 @@ def joint_move(
     qd1: ArrayLike | None = None,
 ) -> RuckigJointTrajectory:
     """Time-optimal jerk-limited joint move from any state (q0, q̇0, q̈0) to (q1, q̇1, 0)."""
-    return RuckigJointTrajectory(_ruckig(q0, qd0, qdd0, q1, qd1, limits, 4), dynamics)
+    move = _joint_move(q0, q1, limits, qd0=qd0, qdd0=qdd0, qd1=qd1)
+    return RuckigJointTrajectory(move, dynamics)
 
 
 def stop_move(
@@ -178,11 +119,7 @@ def stop_move(
     """
     lim = limits
     for _ in range(12):
-        traj = RuckigJointTrajectory(
-            _ruckig(q, qd, qdd, None, np.zeros(4), lim, 4, velocity_control=True),
-            dynamics,
-            payload,
-        )
+        traj = RuckigJointTrajectory(_stop_move(q, qd, qdd, lim), dynamics, payload)
         if torque_limit is None:
             return traj
         peak = float(np.abs(traj.sample(period).tau).max())
@@ -208,5 +145,5 @@ def cartesian_move(
     payload: Payload | None = None,
 ) -> RuckigCartesianTrajectory:
     """Straight-line Cartesian move of X = (x, y, z, θ) (phase-synchronised axes)."""
-    traj = _ruckig(X0, Xd0, None, X1, Xd1, limits, 4, phase_sync=True)
+    traj = ruckig_trajectory(X0, Xd0, None, X1, Xd1, limits, 4, phase_sync=True)
     return RuckigCartesianTrajectory(traj, dynamics, payload)

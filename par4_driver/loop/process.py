@@ -46,9 +46,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import Par4Error
-from .execution import GoalRejected, JointTrajectoryPlan, ResultCode
-from .realtime import set_realtime_priority
+from par4_driver.control.execution import GoalRejected, JointTrajectoryPlan, ResultCode
+from par4_driver.errors import Par4Error
+from par4_driver.loop.realtime import set_realtime_priority
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
 
@@ -192,9 +192,9 @@ class _Loop:
     NEEDS_ACTIVE = frozenset({"submit", "stage", "enable", "reset", "home"})
 
     def __init__(self, spec: LoopSpec, cmd, events: _EventPipe) -> None:
-        from .config import load_robot_config
-        from .control import Controller
-        from .hardware.interface import load_plugin
+        from par4_driver.control.controller import Controller
+        from par4_driver.hardware.interface import load_plugin
+        from par4_driver.model.config import load_robot_config
 
         self.spec = spec
         self.cmd = cmd
@@ -326,7 +326,7 @@ class _Loop:
         return msg
 
     def _finish_deferred(self, now: float) -> None:
-        from .control import Mode
+        from par4_driver.control.controller import Mode
 
         deadline, name = self.deferred
         if self.ctl.mode is Mode.STOPPING and now < deadline:
@@ -658,7 +658,7 @@ class LoopClient:
 
     @staticmethod
     def _apply(proxy: GoalProxy, item: tuple) -> None:
-        from .control import GoalStatus
+        from par4_driver.control.controller import GoalStatus
 
         if item[0] == "fb":
             proxy.desired, proxy.actual, proxy.progress = item[2], item[3], item[4]
@@ -669,7 +669,7 @@ class LoopClient:
         proxy.done.set()
 
     def _abort_open_goals(self, why: str) -> None:
-        from .control import GoalStatus
+        from par4_driver.control.controller import GoalStatus
 
         with self._goal_lock:
             for proxy in self._goals.values():

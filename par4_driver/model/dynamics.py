@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .config import Payload, RobotConfig
-from .kinematics import Kinematics, _as_batch
+from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.kinematics import Kinematics, _as_batch
 
 __all__ = ["Dynamics"]
 

@@ -28,13 +28,12 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..config import default_config_path, load_robot_config
-from ..conversions import pose_stamped, yaw_quaternion
-from ..errors import KinematicsError
-from ..execution import JOINT_NAMES
-from ..kinematics import Kinematics
-from ..realtime import set_realtime_priority
-from ..singularity import singularity_margins
+from par4_driver.errors import KinematicsError
+from par4_driver.loop.realtime import set_realtime_priority
+from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.singularity import singularity_margins
+from par4_driver.ros.conversions import pose_stamped, yaw_quaternion
 
 __all__ = ["MAX_EXTRAPOLATION", "StateNode", "main"]
 

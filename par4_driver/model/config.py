@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import ConfigError
+from par4_driver.errors import ConfigError
 
 __all__ = [
     "Amplifier",
@@ -34,6 +34,10 @@ __all__ = [
 ]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+# ROS joint names, chain i <-> joint_i (ROBOT_MODEL.md): the one definition every layer uses.
+JOINT_NAMES: tuple[str, str, str, str] = ("joint_1", "joint_2", "joint_3", "joint_4")
 
 
 class PlateVariant(str, Enum):
@@ -497,7 +501,7 @@ def load_robot_config(path: str | Path | None = None, *, check_reach: bool = Tru
     try:
         config = robot_config_from_dict(data)
         if check_reach:
-            from .workspace import check_workspace_reachable
+            from par4_driver.model.workspace import check_workspace_reachable
 
             check_workspace_reachable(config)
     except ConfigError as err:

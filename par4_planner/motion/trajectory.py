@@ -14,12 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from par4_driver.config import Payload
-from par4_driver.dynamics import Dynamics
 from par4_driver.errors import PlanningError
-
-from .paths import CompositePath
-from .timelaws import TimeLaw
+from par4_driver.model.config import Payload
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.paths import CompositePath
+from par4_planner.motion.timelaws import TimeLaw
 
 __all__ = [
     "PEAK_STEP",

@@ -33,14 +33,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import minimum_filter1d
 
-from par4_driver.config import Payload, RobotConfig
-from par4_driver.dynamics import Dynamics
 from par4_driver.errors import PlanningError
-from par4_driver.kinematics import Kinematics
-
-from .paths import CompositePath
-from .timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
-from .trajectory import resolve_joints
+from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.kinematics import Kinematics
+from par4_planner.motion.paths import CompositePath
+from par4_planner.motion.timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
+from par4_planner.motion.trajectory import resolve_joints
 
 __all__ = [
     "PathConstraints",

@@ -4,7 +4,7 @@
 condition number); ``plot_workspace_map`` draws it to a PNG; ``check_workspace_reachable`` is the
 load-time rule that the nominal workspace is reachable within the joint limits.
 
-Command line: ``python -m par4_driver.workspace [config.yaml] [out.png]``.
+Command line: ``python -m par4_driver.model.workspace [config.yaml] [out.png]``.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .config import RobotConfig, load_robot_config
-from .errors import ConfigError
-from .kinematics import Kinematics
-from .singularity import singularity_margins
+from par4_driver.errors import ConfigError
+from par4_driver.model.config import RobotConfig, load_robot_config
+from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.singularity import singularity_margins
 
 __all__ = [
     "WorkspaceMap",

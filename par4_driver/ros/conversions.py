@@ -9,7 +9,7 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .execution import (
+from par4_driver.control.execution import (
     JOINT_NAMES,
     ExecutionLimits,
     GoalRejected,
@@ -17,7 +17,7 @@ from .execution import (
     ResultCode,
     plan_from_points,
 )
-from .validation import GoalBounds
+from par4_driver.control.validation import GoalBounds
 
 __all__ = [
     "duration_to_seconds",

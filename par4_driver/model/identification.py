@@ -15,9 +15,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import butter, filtfilt
 
-from .config import DynamicParameters, Payload, RobotConfig
-from .dynamics import Dynamics
-from .errors import Par4Error
+from par4_driver.errors import Par4Error
+from par4_driver.model.config import DynamicParameters, Payload, RobotConfig
+from par4_driver.model.dynamics import Dynamics
 
 __all__ = ["CHI_NAMES", "IdentificationResult", "filter_and_differentiate", "identify"]
 

@@ -10,10 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from par4_driver.config import RobotConfig
 from par4_driver.errors import PlanningError
-
-from .trajectory import TrajectorySamples
+from par4_driver.model.config import RobotConfig
+from par4_planner.motion.trajectory import TrajectorySamples
 
 __all__ = [
     "JointLimitSet",

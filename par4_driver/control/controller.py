@@ -19,12 +19,7 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
-from par4_planner.ruckig_moves import AxisLimits, joint_move, stop_move
-
-from .config import RobotConfig
-from .dynamics import Dynamics
-from .errors import ConfigError
-from .execution import (
+from par4_driver.control.execution import (
     JOINT_NAMES,
     ExecutionLimits,
     GoalRejected,
@@ -32,8 +27,12 @@ from .execution import (
     ResultCode,
     SplicedTrajectory,
 )
-from .hardware.interface import HardwareInterface, JointCommand, ReturnType
-from .validation import MotionChecker
+from par4_driver.control.moves import AxisLimits, joint_move, stop_move
+from par4_driver.control.validation import MotionChecker
+from par4_driver.errors import ConfigError
+from par4_driver.hardware.interface import HardwareInterface, JointCommand, ReturnType
+from par4_driver.model.config import RobotConfig
+from par4_driver.model.dynamics import Dynamics
 
 __all__ = [
     "Controller",
@@ -184,7 +183,7 @@ def motion_checker(
     lim = AxisLimits(params.stop_velocity, params.stop_acceleration, params.stop_jerk)
 
     def stop(q: F64, qd: F64, qdd: F64):
-        return stop_move(q, qd, qdd, lim, dyn)
+        return stop_move(q, qd, qdd, lim)
 
     return MotionChecker(
         config, execution_limits(config), params.period, params.joint_names, dyn, stop
@@ -438,7 +437,6 @@ class Controller:
                 q,
                 home_joints,
                 AxisLimits(p.home_velocity, p.home_acceleration, p.home_jerk),
-                self.dyn,
                 qd0=qd,
                 qdd0=qdd,
             )
@@ -614,7 +612,7 @@ class Controller:
             self._finish_stopped_goal(reason)
             return
         lim = AxisLimits(p.stop_velocity, p.stop_acceleration, p.stop_jerk)
-        self.motion = _TimedMove(stop_move(q, qd, qdd, lim, self.dyn), now)
+        self.motion = _TimedMove(stop_move(q, qd, qdd, lim), now)
         self.effort_ff = np.zeros(4)
         if self.mode is not Mode.FAULT:
             self.mode = Mode.STOPPING

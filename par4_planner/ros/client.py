@@ -23,15 +23,15 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from par4_driver.conversions import point_msg
-from par4_driver.ros_compat import ActionClient
+from par4_driver.model.config import JOINT_NAMES
+from par4_driver.ros.compat import ActionClient
+from par4_driver.ros.conversions import point_msg
 from par4_msgs.action import ExecuteTrajectory
-
-from ..trajectory import TrajectorySamples
+from par4_planner.motion.trajectory import TrajectorySamples
 
 __all__ = ["StackClient", "installed_executable", "start_node"]
 
-JOINTS = ["joint_1", "joint_2", "joint_3", "joint_4"]
+JOINTS = list(JOINT_NAMES)
 
 
 def installed_executable(name: str) -> Path:
