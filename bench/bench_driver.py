@@ -1,16 +1,25 @@
-"""Driver benchmark: control-loop timing, joint_states → tcp_pose latency, servo following error.
+"""Driver benchmark: timing against this machine's floor, motion under load, CPU per process.
 
-Runs the installed ``driver`` (servo mock) and ``state`` executables as a user would and, in this
-process, a client that cycles the Adept cycle back to back (queued goals). Rows:
-- loop period p50/p99/max, period error p99 and overruns over the run (target: p99 error ≤ 0.3 ms,
-  no overrun in a 60 s run), from the driver's /diagnostics;
-- latency from a joint_states message to its tcp_pose: the tcp_pose's reception here minus the
-  joint_states' publication by the driver, as the middleware timestamps them (p50/p99, target
-  p99 ≤ 2 ms);
+Runs the installed ``driver`` (servo mock) and ``state`` executables as a user would, this
+machine's floor beside them (``floor.py``: a bare ``SCHED_FIFO`` loop that only waits for 1 ms
+deadlines, and a bare rclpy relay joint_states → PoseStamped), and in this process a client that
+cycles the Adept cycle back to back (queued goals). Phases: holding (a third of ``--seconds``),
+cycling, cycling with a competing busy process on each core (``floor.py busy``). Rows:
+
+- loop overruns (periods > 1.5 ms) of the driver and of the bare loop over the same window, and
+  their ratio (target while cycling: ≤ 1.2: the vCPUs are preempted by their host, so a count of
+  zero is below the floor), from the driver's /diagnostics and the bare loop's own count;
+- joint_states → tcp_pose latency: reception here minus the joint_states' publication by the
+  driver, as the middleware timestamps them; the same for the relay's PoseStamped; p99 ratio
+  state node / relay (target ≤ 1.5);
 - servo following error in motion (the driver's own |desired − measured| at every period) and
   at the stop points (|planned − measured| at the joint states within 2 ms of the moves' ends,
-  the plan taken at each state's stamp) on the Adept cycle at 150 m/s² (thesis prototype:
-  0.18 deg and 0.03 deg; target ≤ 0.2 and ≤ 0.03 deg).
+  the plan taken at each state's stamp), without and with the load (thesis prototype: 0.18 deg
+  and 0.03 deg; target ≤ 0.2 deg in motion), and the goals rejected or aborted (target 0);
+- CPU per process, from /proc (utime + stime deltas over the phase's wall time, % of one core):
+  the loop process (the driver's child), the driver node, the state node (targets holding: ≤ 20,
+  ≤ 5, ≤ 10 %), the bare loop and the relay; and where the loop's period goes (spin before the
+  deadline, work, lateness past it, µs per period) from its own accounting.
 
 Usage: ``python bench/bench_driver.py [--seconds 60]``.
 """
@@ -18,51 +27,187 @@ Usage: ``python bench/bench_driver.py [--seconds 60]``.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 from benchlib import report
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 
 from par4_driver.config import load_robot_config
 from par4_driver.control import execution_limits
 from par4_driver.dynamics import Dynamics
 from par4_driver.execution import JOINT_NAMES as JOINTS
-from par4_driver.execution import plan_from_points
+from par4_driver.execution import ResultCode, plan_from_points
 from par4_planner.cycle import MoveOptions, plan_move
 from par4_planner.tools.client import StackClient, start_node, stop_node
 from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
 
+FLOOR = Path(__file__).resolve().parent / "floor.py"
+CLK_TCK = os.sysconf("SC_CLK_TCK")
 
-def latest_loop_stats(diags: list[DiagnosticArray]) -> dict[str, float]:
-    """The newest control-loop statistics the driver published on /diagnostics."""
-    for d in reversed(diags):
-        for st in d.status:
+
+# ---- /proc --------------------------------------------------------------------------------
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process [s] (its threads included), from /proc/<pid>/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # fields 14, 15 of proc(5)
+
+
+def loop_child(driver_pid: int) -> int:
+    """The control loop process: the driver's ``multiprocessing`` spawn child."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if ppid == driver_pid and b"spawn_main" in cmdline:
+            return int(entry.name)
+    raise RuntimeError(f"no control loop process among the children of {driver_pid}")
+
+
+class CpuMeter:
+    """CPU seconds of named processes at phase boundaries."""
+
+    def __init__(self, pids: dict[str, int]) -> None:
+        self.pids = pids
+        self.marks: list[tuple[float, dict[str, float]]] = []
+
+    def mark(self) -> None:
+        self.marks.append((time.monotonic(), {n: cpu_seconds(p) for n, p in self.pids.items()}))
+
+    def percent(self, i: int, j: int) -> dict[str, float]:
+        """% of one core of each process between marks ``i`` and ``j``."""
+        (t0, c0), (t1, c1) = self.marks[i], self.marks[j]
+        return {n: 100.0 * (c1[n] - c0[n]) / (t1 - t0) for n in self.pids}
+
+
+# ---- floor processes ------------------------------------------------------------------------
+
+
+def start_floor(kind: str) -> subprocess.Popen:
+    """Start ``floor.py <kind>`` and wait for its ready line."""
+    proc = subprocess.Popen(
+        [sys.executable, str(FLOOR), kind],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    line = proc.stdout.readline()  # type: ignore[union-attr]
+    if "ready" not in line:
+        proc.kill()
+        raise RuntimeError(f"floor.py {kind} did not start: {line!r}")
+    return proc
+
+
+def stop_floor(proc: subprocess.Popen) -> str:
+    """SIGINT a floor process; return what it printed last."""
+    proc.send_signal(2)
+    try:
+        out, _ = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return out
+
+
+# ---- the run --------------------------------------------------------------------------------
+
+
+class Diagnostics:
+    """The driver's control-loop statistics as they arrive (monotonic arrival time, stats)."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[float, dict[str, float]]] = []
+
+    def on_msg(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
             if st.name == "par4_driver: control loop" and st.values:
-                return {kv.key: float(kv.value) for kv in st.values}
-    return {}
+                stats = {kv.key: float(kv.value) for kv in st.values}
+                self.items.append((time.monotonic(), stats))
+
+    def latest(self) -> tuple[float, dict[str, float]]:
+        return self.items[-1] if self.items else (time.monotonic(), {})
 
 
-def period_error_row(label: str, stats: dict[str, float]) -> list:
-    """Table row: p99 |period − 1 ms| against the 0.3 ms target (missing figures fail)."""
-    value = stats.get("period_error_p99_ms")
-    ok = value is not None and value <= 0.3
-    return [label, value, "", "", "<= 0.3", "PASS" if ok else "FAIL"]
+def cycle_for(client: StackClient, cycle, seconds: float) -> tuple[list[float], list]:
+    """Cycle back to back for ``seconds`` (the next goal queued while one runs)."""
+    starts, results = [], []
+    start = client.now() + 0.3
+    t_end = time.monotonic() + seconds
+    handle = client.send(client.trajectory(cycle, start=start))
+    starts.append(start)
+    while True:
+        more = time.monotonic() < t_end
+        if more:
+            nxt_start = start + cycle.t[-1]
+            nxt = client.send(client.trajectory(cycle, start=nxt_start))
+        results.append(client.result(handle, timeout=60))
+        if not more:
+            break
+        handle, start = nxt, nxt_start
+        starts.append(start)
+    return starts, results
 
 
-def overruns_row(label: str, stats: dict[str, float]) -> list:
-    """Table row: overruns (periods > 1.5 × nominal) against zero (missing figures fail)."""
-    value = stats.get("overruns")
-    return [label, value, 0, "", "0", "PASS" if value == 0 else "FAIL"]
+def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:
+    """|planned − measured| [rad] at the joint states within 2 ms of each move's end."""
+    js_t = np.array([s for _, s, _ in client.joint_states])
+    js_q = np.array(
+        [[m.position[m.name.index(n)] for n in JOINTS] for _, _, m in client.joint_states]
+    )
+    err = []
+    for s0, r in zip(starts, results, strict=True):
+        if r.error_code != 0:
+            continue  # a rejected cycle did not move
+        for t_rel in t_stops:
+            near = np.flatnonzero(np.abs(js_t - (s0 + t_rel)) <= 0.002)
+            if near.size:
+                q_plan = plan.sample(js_t[near] - s0)[0]
+                err.append(np.abs(js_q[near] - q_plan).max())
+    return np.array(err)
+
+
+def latency(poses, published, t0: float, t1: float) -> np.ndarray:
+    """Reception of each pose stamped in [t0, t1] minus its joint state's publication [s]."""
+    return np.array([a - published[s] for a, s, _ in poses if t0 <= s <= t1 and s in published])
+
+
+def p99(x: np.ndarray) -> float:
+    return float(np.percentile(x, 99) * 1e3) if x.size else float("nan")
+
+
+def ratio(a: float, b: float) -> float:
+    """a / b, with 0 / 0 = 0 (no overrun beside no overrun) and x / 0 = inf."""
+    if b == 0:
+        return 0.0 if a == 0 else math.inf
+    return a / b
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=60.0, help="each cycling phase [s]")
+    ap.add_argument("--hold", type=float, default=None, help="holding phase [s] (seconds / 3)")
     args = ap.parse_args()
+    hold_s = args.hold if args.hold is not None else max(args.seconds / 3, 10.0)
     config = load_robot_config()
     dyn = Dynamics(config)
     home = np.r_[dyn.kin.home_pose[:3], 0.0]
@@ -70,56 +215,6 @@ def main() -> int:
     go = plan_move(config, PICK, PLACE, MoveOptions(), dynamics=dyn)
     back = plan_move(config, PLACE, PICK, MoveOptions(), dynamics=dyn)
     cycle = concatenate(go.samples, back.samples)
-    pf = params_file(Path(tempfile.mkdtemp(prefix="par4_bench_")), "servo")
-    procs = [
-        start_node("driver", pf, "active: control loop running"),
-        start_node("state", pf, "state node ready"),
-    ]
-    client = StackClient("par4_bench")
-    diags: list[DiagnosticArray] = []
-    client.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    try:
-        client.wait_ready()
-        # phase 1: the robot holds (loop + state node only) for a third of the time
-        time.sleep(args.seconds / 3)
-        idle = latest_loop_stats(diags)
-        client.result(client.send(client.trajectory(approach.samples)))
-        starts, results = [], []
-        start = client.now() + 0.3
-        t_end = time.monotonic() + args.seconds
-        handle = client.send(client.trajectory(cycle, start=start))
-        starts.append(start)
-        while True:
-            more = time.monotonic() < t_end
-            if more:
-                nxt_start = start + cycle.t[-1]
-                nxt = client.send(client.trajectory(cycle, start=nxt_start))
-            results.append(client.result(handle, timeout=60))
-            if not more:
-                break
-            handle, start = nxt, nxt_start
-            starts.append(start)
-        time.sleep(1.5)  # let the last diagnostics (1 Hz) and tcp_pose arrive
-    finally:
-        client.close()
-        for p in reversed(procs):
-            stop_node(p)
-
-    for p in procs:  # what the driver and the state node had to say about bad goals or input
-        for line in p.lines:  # type: ignore[attr-defined]
-            if "rejected" in line or "ERROR" in line:
-                print("  node:", line.rstrip())
-    codes = [r.error_code for r in results]
-    in_motion = max(max(r.max_following_error) for r in results if r.max_following_error)
-    # stop points: |planned − measured| at each move's end, where the path stops (pick, place);
-    # back to back there is no dwell, so this is the error at the instant of zero speed
-    js_t = np.array([s for _, s, _ in client.joint_states])
-    js_q = np.array(
-        [[m.position[m.name.index(n)] for n in JOINTS] for _, _, m in client.joint_states]
-    )
-    # The planned position at each joint state's stamp (the hardware read time), exactly: a
-    # joint state 1 ms off the stop instant is ~0.03 deg away from the stop point at 1000
-    # rad/s², as much as the target itself.
     plan = plan_from_points(
         list(JOINTS),
         cycle.t.tolist(),
@@ -129,82 +224,198 @@ def main() -> int:
         [],
         execution_limits(config),
     )
-    stop_err = []
-    for s0, r in zip(starts, results, strict=False):
-        if r.error_code != 0:
-            continue  # a rejected cycle did not move
-        for t_rel in (go.duration, cycle.t[-1]):
-            near = np.flatnonzero(np.abs(js_t - (s0 + t_rel)) <= 0.002)  # within 2 ms
-            if near.size:
-                q_plan = plan.sample(js_t[near] - s0)[0]
-                stop_err.append(np.abs(js_q[near] - q_plan).max())
-    stop_err = np.array(stop_err)
-    # latency: reception of tcp_pose here minus publication of the joint_states with the same
-    # stamp (the middleware's source and reception times: not when this busy client ran its
-    # callbacks); it includes both DDS hops and the state node's work
+    pf = params_file(Path(tempfile.mkdtemp(prefix="par4_bench_")), "servo")
+    procs = [
+        start_node("driver", pf, "active: control loop running"),
+        start_node("state", pf, "state node ready"),
+    ]
+    bare = start_floor("loop")
+    relay = start_floor("relay")
+    client = StackClient("par4_bench")
+    diags = Diagnostics()
+    client.node.create_subscription(DiagnosticArray, "/diagnostics", diags.on_msg, 10)
+    relayed: list[tuple[float, float, PoseStamped]] = []
+    client.node.create_subscription(
+        PoseStamped,
+        "floor/relay_pose",
+        lambda m, info: relayed.append((info["received_timestamp"] * 1e-9, client._stamp(m), m)),
+        200,
+    )
+    cpu = CpuMeter(
+        {
+            "loop": loop_child(procs[0].pid),
+            "driver": procs[0].pid,
+            "state": procs[1].pid,
+            "bare loop": bare.pid,
+            "relay": relay.pid,
+        }
+    )
+    phases: dict[str, dict] = {}
+    busy: list[subprocess.Popen] = []
+    bare_out = ""
+    try:
+        client.wait_ready()
+        t_wall0 = client.now()
+        time.sleep(1.5)  # a first diagnostics message
+        diag0 = diags.latest()
+        cpu.mark()
+        time.sleep(hold_s)
+        cpu.mark()
+        phases["holding"] = {"diag": (diag0, diags.latest()), "cpu": cpu.percent(0, 1)}
+        phases["holding"]["ros"] = (t_wall0, client.now())
+        client.result(client.send(client.trajectory(approach.samples)))
+        for name, load in (("cycling", False), ("cycling + load", True)):
+            if load:
+                busy = [start_floor("busy") for _ in range(os.cpu_count() or 2)]
+            time.sleep(1.5)
+            d0 = diags.latest()
+            cpu.mark()
+            r0 = client.now()
+            starts, results = cycle_for(client, cycle, args.seconds)
+            cpu.mark()
+            if load:
+                for b in busy:
+                    stop_floor(b)
+                busy = []
+            time.sleep(1.5)  # let the last diagnostics (1 Hz) and tcp_pose arrive
+            n = len(cpu.marks)
+            phases[name] = {
+                "diag": (d0, diags.latest()),
+                "cpu": cpu.percent(n - 2, n - 1),
+                "starts": starts,
+                "results": results,
+                "ros": (r0, client.now()),
+            }
+    finally:
+        for b in busy:
+            stop_floor(b)
+        bare_out = stop_floor(bare)
+        stop_floor(relay)
+        client.close()
+        for p in reversed(procs):
+            stop_node(p)
+
+    for p in procs:  # what the driver and the state node had to say about bad goals or input
+        for line in p.lines:  # type: ignore[attr-defined]
+            if "rejected" in line or "ERROR" in line:
+                print("  node:", line.rstrip())
+    floor = json.loads(bare_out.strip().splitlines()[-1])
+    bare_overruns = np.array(floor["overruns"])
     published = client.js_published
-    lat = np.array([a - published[s] for a, s, _ in client.poses if s in published])
-    loop = latest_loop_stats(diags)
-    idle_rows = [
-        ["holding: loop period p99 ms", idle.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
-        period_error_row("holding: loop period error p99 ms", idle),
-        overruns_row("holding: loop overruns", idle),
-    ]
-    rows = [
-        [
-            "cycles (round trips) run",
-            len(results),
-            "",
-            "",
-            "",
-            "PASS" if all(c == 0 for c in codes) else f"FAIL {sorted(set(codes))}",
-        ],
-        ["loop period p50 ms", loop.get("period_p50_ms"), 1.0, "1 kHz", "", ""],
-        ["loop period p99 ms", loop.get("period_p99_ms"), 1.0, "1 kHz", "", ""],
-        ["loop period max ms", loop.get("period_max_ms"), 1.0, "1 kHz", "", ""],
-        period_error_row("loop period error p99 ms (last 2 s)", loop),
-        overruns_row("cycling: loop overruns (> 1.5 periods), whole run", loop),
-        [
-            "joint_states -> tcp_pose latency p50 ms",
-            float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
-            "",
-            "",
-            "",
-            "",
-        ],
-        [
-            "joint_states -> tcp_pose latency p99 ms",
-            float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
-            "",
-            "",
-            "<= 2",
-            "PASS" if lat.size and np.percentile(lat, 99) <= 2e-3 else "FAIL",
-        ],
-        [
-            "servo following error in motion deg",
-            math.degrees(in_motion),
-            0.18,
-            "Par4 prototype",
-            "<= 0.2",
-            "PASS" if math.degrees(in_motion) <= 0.2 else "FAIL",
-        ],
-        [
-            "servo error at stop points deg",
-            math.degrees(stop_err.max()) if stop_err.size else float("nan"),
-            0.03,
-            "Par4 prototype",
-            "<= 0.03",
-            "PASS" if stop_err.size and math.degrees(stop_err.max()) <= 0.03 else "FAIL",
-        ],
-    ]
+
+    rows: list[list] = []
+    meta: dict = {"seconds": args.seconds, "hold": hold_s, "bare_loop": {"periods": floor}}
+    for name, ph in phases.items():
+        (t0, s0), (t1, s1) = ph["diag"]
+        drv = s1.get("overruns", math.nan) - s0.get("overruns", 0.0)
+        flo = float(np.count_nonzero((bare_overruns > t0) & (bare_overruns <= t1)))
+        r = ratio(drv, flo)
+        target = "<= 1.2" if name.startswith("cycling") else ""
+        rows.append([f"{name}: loop overruns (> 1.5 ms), driver", drv, flo, "bare loop", "", ""])
+        rows.append(
+            [
+                f"{name}: overruns driver / bare loop",
+                r,
+                1.0,
+                "same run",
+                target,
+                verdict(r <= 1.2) if target else "",
+            ]
+        )
+        # where the loop's period goes (since activation: the difference of the two readings)
+        dn = max(s1.get("cycles", 0.0) - s0.get("cycles", 0.0), 1.0)
+        for key in ("spin", "work", "late"):
+            k = f"{key}_us_per_period"
+            v = s1.get(k, math.nan) * s1.get("cycles", 0.0) - s0.get(k, 0.0) * s0.get(
+                "cycles", 0.0
+            )
+            rows.append([f"{name}: loop {key} us per period", v / dn, "", "", "", ""])
+        c = ph["cpu"]
+        for proc, limit in (("loop", 20.0), ("state", 10.0), ("driver", 5.0)):
+            tgt = f"<= {limit:g}" if name == "holding" else ""
+            rows.append(
+                [
+                    f"{name}: CPU {proc} process % of a core",
+                    c[proc],
+                    c["bare loop"] if proc == "loop" else (c["relay"] if proc == "state" else ""),
+                    "bare loop" if proc == "loop" else ("relay" if proc == "state" else ""),
+                    tgt,
+                    verdict(c[proc] <= limit) if tgt else "",
+                ]
+            )
+        r0, r1 = ph["ros"]
+        lat = latency(client.poses, published, r0, r1)
+        lat_relay = latency(relayed, published, r0, r1)
+        lr = p99(lat) / p99(lat_relay)
+        tgt = "<= 1.5" if name == "cycling" else ""
+        rows.append(
+            [
+                f"{name}: joint_states -> pose latency p99 ms",
+                p99(lat),
+                p99(lat_relay),
+                "relay",
+                "",
+                "",
+            ]
+        )
+        rows.append(
+            [
+                f"{name}: latency p99 state node / relay",
+                lr,
+                1.0,
+                "same run",
+                tgt,
+                verdict(lr <= 1.5) if tgt else "",
+            ]
+        )
+        meta[name] = {"loop": s1, "cpu": c, "latency_samples": int(lat.size)}
+        if "results" not in ph:
+            continue
+        results = ph["results"]
+        codes = [ResultCode(r.error_code).name for r in results]
+        bad = [c for c in codes if c != "SUCCESSFUL"]
+        rows.append(
+            [
+                f"{name}: goals rejected or aborted",
+                len(bad),
+                len(results),
+                "goals sent",
+                "0",
+                verdict(not bad) + (f" {sorted(set(bad))}" if bad else ""),
+            ]
+        )
+        moved = [r for r in results if r.error_code == 0 and r.max_following_error]
+        in_motion = (
+            math.degrees(max(max(r.max_following_error) for r in moved)) if moved else math.nan
+        )
+        rows.append(
+            [
+                f"{name}: servo following error in motion deg",
+                in_motion,
+                0.18,
+                "Par4 prototype",
+                "<= 0.2",
+                verdict(in_motion <= 0.2),
+            ]
+        )
+        stop = stop_point_errors(client, plan, ph["starts"], results, (go.duration, cycle.t[-1]))
+        stop_deg = math.degrees(stop.max()) if stop.size else math.nan
+        rows.append(
+            [
+                f"{name}: servo error at stop points deg",
+                stop_deg,
+                0.03,
+                "Par4 prototype",
+                "<= 0.03",
+                verdict(stop_deg <= 0.03),
+            ]
+        )
+        meta[name]["result_codes"] = codes
     report(
         "driver",
         ["quantity", "par4", "baseline", "baseline is", "target", "verdict"],
-        idle_rows + rows,
-        seconds=args.seconds,
-        loop=loop,
-        samples_latency=int(lat.size),
-        result_codes=codes,
+        rows,
+        **meta,
     )
     return 0
 

@@ -52,6 +52,9 @@ from .realtime import set_realtime_priority
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
 
+#: the loop spins only this last part of each period [s] (see ``_Loop.run``)
+SPIN = 5e-5
+
 
 @dataclass(frozen=True)
 class LoopSpec:
@@ -86,6 +89,11 @@ class LoopStats:
         self.n = 0
         self.overruns = 0
         self.last: float | None = None
+        # where a period's time goes, summed since activation [s]: spinning before the deadline
+        # (CPU), working (step, events, commands: CPU unless preempted), late past the deadline
+        self.spin = 0.0
+        self.work = 0.0
+        self.late = 0.0
 
     def tick(self, now: float) -> float:
         """Record a period ending at ``now`` [s]; return its length [s]."""
@@ -111,6 +119,9 @@ class LoopStats:
             "period_error_p99_ms": float(np.percentile(np.abs(s - self.period), 99) * 1e3),
             "overruns": float(self.overruns),
             "cycles": float(self.n),
+            "spin_us_per_period": self.spin / max(self.n, 1) * 1e6,
+            "work_us_per_period": self.work / max(self.n, 1) * 1e6,
+            "late_us_per_period": self.late / max(self.n, 1) * 1e6,
         }
 
 
@@ -361,22 +372,32 @@ class _Loop:
         fb_every = max(1, round(self.spec.feedback_period / period))
         recent: collections.deque = collections.deque()
         k = 0
-        next_t = time.monotonic()
+        next_t = t_work = time.monotonic()
         while self.running:
             if not self.active:
                 if self.cmd.poll(0.02):
                     self._reply(self.cmd.recv(), time.monotonic())
                     next_t = time.monotonic()
+                    k = 0
                 continue
             next_t += period
-            # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
-            remaining = next_t - time.monotonic()
-            if remaining > 2.5e-4:
-                time.sleep(remaining - 2e-4)
+            # Sleep to just before the deadline, then spin the last SPIN seconds: time.sleep
+            # (clock_nanosleep to an absolute time, no timer slack at SCHED_FIFO) wakes ~50 µs
+            # late here; spinning the last 0.2 ms cost 20 % of a core for nothing the motion
+            # needs (the set-point is sampled at the real time of each period).
+            t_sleep = time.monotonic()
+            remaining = next_t - t_sleep
+            if remaining > SPIN:
+                time.sleep(remaining - SPIN)
+            t_spin = time.monotonic()
             while time.monotonic() < next_t:
                 pass
             now = time.monotonic()
-            dt = self.stats.tick(now)
+            stats = self.stats
+            stats.spin += max(min(now, next_t) - t_spin, 0.0)
+            stats.late += max(now - next_t, 0.0)
+            stats.work += t_sleep - t_work if k else 0.0
+            dt = stats.tick(now)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
                 next_t = now
             if dt > 1.5 * period:
@@ -389,6 +410,7 @@ class _Loop:
                     f"watchdog: control loop missed its deadline (period {dt * 1e3:.1f} ms, "
                     f"{len(recent)} overruns in 1 s)",
                 )
+            t_work = now
             self.ctl.step(now)
             k += 1
             if k % js_every == 0 and self.ctl.measured is not None:

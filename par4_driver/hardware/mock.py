@@ -357,7 +357,9 @@ class MockHardware(HardwareInterface):
         if not np.any(ff):
             ff = p.ka_ff * cfg.dynamics.i_act * np.asarray(cmd.acceleration)
         ff = ff + p.kv_ff * cfg.dynamics.f_v * np.asarray(cmd.velocity)
-        n = max(p.substeps, math.ceil(dt / 5e-4 - 1e-6))  # ≤ 0.5 ms integration steps
+        # ≤ 0.6 ms integration steps: a period a few µs longer than 1 ms keeps its 2 steps
+        # of 0.5 ms (and the cached implicit-step matrix) instead of 3 new ones
+        n = max(p.substeps, math.ceil(dt / 6e-4))
         h = round(dt / n, 5)  # 10 µs grid: the implicit-step matrix is reused across periods
         if h <= 0.0:
             return ReturnType.OK
