@@ -1,4 +1,4 @@
-"""This machine's floor, run beside the measured stack by ``bench_driver.py`` (same run, same load).
+"""This machine's floor, run beside the stack by ``bench_driver.py`` (same run, same load).
 
 - ``loop``: a bare ``SCHED_FIFO`` 50 Python loop, GC disabled, that does nothing but wait for
   1 ms deadlines (sleep, then spin the last 0.2 ms: the floor of ENVIRONMENT.md). It counts its

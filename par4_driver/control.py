@@ -334,6 +334,18 @@ class Controller:
         q, qd, qdd = self.desired
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
+        if (
+            not moving
+            and not plan.start_now
+            and plan.start < now
+            and np.abs(plan.q[0] - q).max() <= self.params.start_tolerance
+        ):
+            # A goal that arrives after its stamped start (a client or a machine that was
+            # busy) and begins where the robot holds starts now from its first point: the
+            # schedule slips, as for a late loop period. Sampling it at its late time instead
+            # skipped its beginning, a jump from the robot at rest (DISCONTINUOUS_START: the
+            # bench's back-to-back cycles, whose next goal was sent a few ms too late).
+            plan.start = now
         if plan.t[0] > 0 and plan.start >= now - 1e-9:
             plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
             self.checker.check_lead_in(plan, qd)

@@ -35,6 +35,7 @@ import os
 import pickle
 import select
 import signal
+import socket
 import struct
 import sys
 import threading
@@ -184,6 +185,54 @@ class _EventPipe:
         self.conn.close()
 
 
+class _CommandReader:
+    """Reads the node's commands without ever waiting for the rest of one (and without a thread).
+
+    ``Connection.recv`` waits until a whole command is there; the node writes a command larger
+    than 16 KB (a plan part) as a header and then the body, and a node preempted between the
+    two (a busy machine: tens of ms) held the loop in ``recv`` that long (watchdog stop). Here
+    the bytes that are there are taken (``MSG_DONTWAIT`` on a duplicate of the pipe's socket)
+    and a command is handled once it is complete. Frames as ``multiprocessing.Connection``
+    writes them: 4-byte big-endian length (or -1 and an 8-byte length), then the pickle.
+    """
+
+    def __init__(self, conn) -> None:
+        self.sock = socket.socket(fileno=os.dup(conn.fileno()))
+        self.buf = bytearray()
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
+        select.select([self.sock], [], [], timeout)
+
+    def take(self) -> list[tuple]:
+        """The commands complete by now, in order (raises EOFError when the node is gone)."""
+        while True:
+            try:
+                data = self.sock.recv(1 << 16, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                break
+            if not data:
+                raise EOFError("the driver node closed the command pipe")
+            self.buf += data
+            if len(data) < 1 << 16:
+                break
+        out = []
+        buf = self.buf
+        while len(buf) >= 4:
+            (n,) = struct.unpack_from("!i", buf)
+            head = 4
+            if n == -1:
+                if len(buf) < 12:
+                    break
+                (n,) = struct.unpack_from("!Q", buf, 4)
+                head = 12
+            if len(buf) < head + n:
+                break
+            out.append(pickle.loads(bytes(buf[head : head + n])))
+            del buf[: head + n]
+        return out
+
+
 def _short(text: str, limit: int = 1500) -> str:
     """Messages travel in one pipe frame: keep them bounded."""
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -208,7 +257,8 @@ class _Loop:
         from .hardware.interface import load_plugin
 
         self.spec = spec
-        self.cmd = cmd
+        self.cmd = cmd  # replies go out on it; commands come in through self.commands
+        self.commands = _CommandReader(cmd)
         self.events = events
         config = load_robot_config(Path(spec.robot_config))
         self.hw = load_plugin(spec.plugin)
@@ -375,8 +425,9 @@ class _Loop:
         next_t = t_work = time.monotonic()
         while self.running:
             if not self.active:
-                if self.cmd.poll(0.02):
-                    self._reply(self.cmd.recv(), time.monotonic())
+                self.commands.wait(0.02)
+                for req in self.commands.take():
+                    self._reply(req, time.monotonic())
                     next_t = time.monotonic()
                     k = 0
                 continue
@@ -424,8 +475,8 @@ class _Loop:
             self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
-            while self.cmd.poll():
-                self._reply(self.cmd.recv(), now)
+            for req in self.commands.take():
+                self._reply(req, now)
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events

@@ -227,3 +227,29 @@ def test_a_queued_goal_due_just_before_the_end_waits_for_it(dyn, early) -> None:
     q = np.array([e[1] for e in log])
     qd = np.array([e[2] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_late_goal_that_starts_where_the_robot_holds_slips_instead_of_jumping(dyn) -> None:
+    """The bench's rejected cycles: the next goal of a back-to-back chain reached the driver a
+    few ms after its stamped start, with the robot at rest where that goal begins; sampling
+    it at its late time skipped its beginning (a jump: DISCONTINUOUS_START). It starts late
+    from its first point instead (the schedule slips), and a late goal that begins elsewhere is
+    still refused."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    t = run(ctl, t, start + go.duration + 0.01, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    late = start + go.duration  # stamped at g1's end, arriving 10 ms after it
+    g2 = ctl.submit(plan_of(ctl, back.samples, late), t)
+    assert g2.plan.start == pytest.approx(t)  # slipped to its arrival
+    n0 = len(log)
+    t = run(ctl, t, t + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05  # no jump
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+    # late and not where the robot is (it is at PICK now): refused, as before
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(plan_of(ctl, back.samples, t - 0.01), t)
+    assert err.value.code is ResultCode.DISCONTINUOUS_START
