@@ -153,7 +153,10 @@ def cycle_for(client: StackClient, cycle, seconds: float) -> tuple[list[float], 
     while True:
         more = time.monotonic() < t_end
         if more:
-            nxt_start = start + cycle.t[-1]
+            # back to back when this client keeps up; never a stamp already in the past when
+            # it does not (a loaded machine): a goal that ended before it arrives is refused
+            # (OLD_HEADER_TIMESTAMP), one that starts late where the robot is slips (driver)
+            nxt_start = max(start + cycle.t[-1], client.now() + 0.02)
             nxt = client.send(client.trajectory(cycle, start=nxt_start))
         results.append(client.result(handle, timeout=60))
         if not more:
@@ -294,6 +297,9 @@ def main() -> int:
         for p in reversed(procs):
             stop_node(p)
 
+    log = Path(__file__).resolve().parent / "results" / "driver_nodes.log"
+    log.parent.mkdir(exist_ok=True)
+    log.write_text("".join(line for p in procs for line in p.lines))  # type: ignore[attr-defined]
     for p in procs:  # what the driver and the state node had to say about bad goals or input
         for line in p.lines:  # type: ignore[attr-defined]
             if "rejected" in line or "ERROR" in line:

@@ -311,6 +311,8 @@ class Controller:
             now = max(now, self.t_step)
             if plan.start_now:
                 plan.start = now
+            else:
+                self._follow_on(plan, now)
             goal = Goal(plan)
             if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
                 if self.pending is not None:
@@ -323,6 +325,28 @@ class Controller:
                 return goal
             self._activate(goal, now)
             return goal
+
+    def _follow_on(self, plan: JointTrajectoryPlan, now: float) -> None:
+        """Start a goal that continues the running trajectory at that trajectory's end.
+
+        A goal whose first point is where the running trajectory ends, stamped before that end
+        (the running one slipped, or the client sent its chain late), would have to splice into
+        the motion at its stamp, where the robot is somewhere else: a large correction that is
+        refused (DISCONTINUOUS_START, LIMIT_VIOLATED). It follows on instead: the schedule slips
+        to the end. Not when the robot is already at that first point at the stamp (a dwell at
+        the end of the running trajectory): that is an ordinary, seamless preemption.
+        """
+        m = self.motion
+        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
+            return
+        end = m.plan.start + m.plan.duration
+        tol = self.params.start_tolerance
+        if (
+            plan.start < end
+            and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
+            and np.abs(plan.q[0] - m.sample(max(plan.start, now))[0]).max() > tol
+        ):
+            plan.start = end
 
     def _activate(self, goal: Goal, now: float) -> None:
         """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``).

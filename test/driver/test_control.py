@@ -253,3 +253,25 @@ def test_a_late_goal_that_starts_where_the_robot_holds_slips_instead_of_jumping(
     with pytest.raises(GoalRejected) as err:
         ctl.submit(plan_of(ctl, back.samples, t - 0.01), t)
     assert err.value.code is ResultCode.DISCONTINUOUS_START
+
+
+@pytest.mark.parametrize("early", [0.03, 0.08])
+def test_a_goal_that_continues_the_running_one_but_is_stamped_early_follows_it(dyn, early) -> None:
+    """Under load the bench's chain fell behind the robot's slipped schedule: the next cycle,
+    which begins where the running one ends, arrived stamped before that end (more than
+    queue_slip) and was spliced into the motion at its stamp (LIMIT_VIOLATED,
+    DISCONTINUOUS_START). It follows on at the running trajectory's end instead."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    assert early > ctl.params.queue_slip
+    t = run(ctl, t, start + go.duration - early - 0.01, log)  # it arrives while g1 runs
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration - early), t)
+    assert g2.plan.start == pytest.approx(start + go.duration)
+    n0 = len(log)
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
