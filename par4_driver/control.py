@@ -501,8 +501,17 @@ class Controller:
                 err = np.abs(q - self.measured[0])
                 self.max_following_error = max(self.max_following_error, float(err.max()))
                 self._supervise(now, err)
+            # the motion itself goes with the command: a late next period (this machine's
+            # vCPUs are preempted for ms) costs the drive nothing if it samples the motion on
+            # its own meanwhile, where extrapolating the set-point cost up to 1.5 deg
+            m = self.motion
             cmd = JointCommand(
-                q.copy(), qd.copy(), qdd.copy(), self.effort_ff.copy(), dict(self.outputs)
+                q.copy(),
+                qd.copy(),
+                qdd.copy(),
+                self.effort_ff.copy(),
+                dict(self.outputs),
+                m.sample if m is not None else None,
             )
             wrc = self.hw.write(now, cmd)
             if wrc is not ReturnType.OK:

@@ -17,6 +17,7 @@ clock.
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from importlib.metadata import entry_points
@@ -68,6 +69,10 @@ class JointCommand:
     acceleration: F64 = field(default_factory=lambda: np.zeros(4))
     effort: F64 = field(default_factory=lambda: np.zeros(4))
     outputs: dict[str, bool] = field(default_factory=dict)  # digital outputs to set now
+    #: the set-point trajectory beyond this command: ``ahead(t)`` → (q, q̇, q̈, effort) at
+    #: monotonic time t, for a drive that interpolates on its own when the master's next
+    #: command is late (a buffered / PVT mode gets the next segment); None: it extrapolates
+    ahead: Callable[[float], tuple] | None = None
 
 
 class HardwareInterface(abc.ABC):

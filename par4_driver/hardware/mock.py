@@ -108,6 +108,10 @@ class MockParams:
 #: master that stays silent longer gets a set-point that stops moving (drive hold behaviour)
 HOLD_ACCELERATION = 5e-3
 HOLD_VELOCITY = 10e-3
+#: a command older than this [s] is late: the drive samples the command's ``ahead`` trajectory
+#: when it has one (buffered mode), for at most ``AHEAD_MAX`` [s] (then it holds as above)
+AHEAD_AFTER = 1.25e-3
+AHEAD_MAX = 50e-3
 
 
 def _hold(
@@ -311,16 +315,20 @@ class MockHardware(HardwareInterface):
             # velocity and acceleration (second-order hold) until the next command
             tc = now - self.t_cmd if self.t_cmd is not None else dt
             qdd = np.asarray(self.cmd.acceleration, dtype=float)
-            # the ideal robot is wherever the last command says it is by now; only a stalled
-            # master (tens of ms) stops the extrapolation
-            self.q, self.qd = _hold(
-                np.asarray(self.cmd.position, dtype=float),
-                np.asarray(self.cmd.velocity, dtype=float),
-                qdd,
-                tc,
-                20e-3,
-                50e-3,
-            )
+            ahead = self.cmd.ahead if self.t_cmd is not None else None
+            if ahead is not None and AHEAD_AFTER < tc <= AHEAD_MAX:
+                self.q, self.qd, qdd, _ = ahead(self.t_cmd + tc)  # a late master's trajectory
+            else:
+                # the ideal robot is wherever the last command says it is by now; only a
+                # stalled master (tens of ms) stops the extrapolation
+                self.q, self.qd = _hold(
+                    np.asarray(self.cmd.position, dtype=float),
+                    np.asarray(self.cmd.velocity, dtype=float),
+                    qdd,
+                    tc,
+                    20e-3,
+                    50e-3,
+                )
             if not self._refresh_model():
                 return ReturnType.ERROR
             self.tau = self._A @ qdd + self._b_nf + self._friction(self.qd)
@@ -367,9 +375,15 @@ class MockHardware(HardwareInterface):
         v_cmd = np.asarray(cmd.velocity, dtype=float)
         a_cmd = np.asarray(cmd.acceleration, dtype=float)
         t0 = (now - dt) - (self.t_cmd if self.t_cmd is not None else now - dt)
+        ahead = cmd.ahead if self.t_cmd is not None else None
         for k in range(n):
-            # the drive interpolates the set-point after its time (second-order hold)
-            q_ref, v_ref = _hold(q_cmd0, v_cmd, a_cmd, t0 + (k + 1) * h)
+            # the drive interpolates the set-point after its time (second-order hold); a late
+            # master's trajectory, when the command brought it, is followed instead
+            tk = t0 + (k + 1) * h
+            if ahead is not None and AHEAD_AFTER < tk <= AHEAD_MAX:
+                q_ref, v_ref = ahead(self.t_cmd + tk)[:2]
+            else:
+                q_ref, v_ref = _hold(q_cmd0, v_cmd, a_cmd, tk)
             e = q_ref - self.q
             self.integral = np.clip(
                 self.integral + p.ki * e * h, -p.integral_limit, p.integral_limit

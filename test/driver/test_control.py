@@ -275,3 +275,36 @@ def test_a_goal_that_continues_the_running_one_but_is_stamped_early_follows_it(d
     qd = np.array([e[2] for e in log[n0 - 1 :]])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
     np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+
+
+def test_a_late_period_does_not_hurt_the_servo_following_error(dyn) -> None:
+    """This machine's vCPUs are preempted for milliseconds: a period 6 ms late must not make
+    the servo's following error jump (the drive extrapolating the last set-point did: 0.8 deg
+    on the Adept cycle); the command carries the motion, which the drive follows meanwhile."""
+    import math
+
+    from par4_planner.tools.demo import concatenate
+
+    def max_error(late: float) -> float:
+        ctl, _ = make(dyn, "servo")
+        a, _ = adept_from_home(dyn)
+        ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+        t = run(ctl, 0.0, a.duration + 0.2, [])
+        go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+        back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+        cycle = concatenate(go.samples, back.samples)
+        start = t + 0.01
+        ctl.submit(plan_of(ctl, cycle, start), t)
+        ctl.max_following_error = 0.0
+        for t_late in np.linspace(start + 0.02, start + cycle.t[-1] - 0.02, 5):
+            while t < t_late:
+                t += DT
+                ctl.step(t)
+            t += late  # this period comes late
+            ctl.step(t)
+        run(ctl, t, start + cycle.t[-1], [])
+        return math.degrees(ctl.max_following_error)
+
+    on_time, late = max_error(0.0), max_error(0.006)
+    assert on_time < 0.1
+    assert late <= 1.5 * on_time, (on_time, late)
