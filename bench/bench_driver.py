@@ -167,7 +167,7 @@ def cycle_for(client: StackClient, cycle, seconds: float) -> tuple[list[float], 
 
 
 def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:
-    """|planned − measured| [rad] at the joint states within 2 ms of each move's end."""
+    """|planned stop point − measured| [rad] at each move's end (the closest joint state)."""
     js_t = np.array([s for _, s, _ in client.joint_states])
     js_q = np.array(
         [[m.position[m.name.index(n)] for n in JOINTS] for _, _, m in client.joint_states]
@@ -177,10 +177,13 @@ def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:
         if r.error_code != 0:
             continue  # a rejected cycle did not move
         for t_rel in t_stops:
-            near = np.flatnonzero(np.abs(js_t - (s0 + t_rel)) <= 0.002)
+            # the driver slips a late goal's start (the stamp is not when it ran): the stop
+            # is the joint state closest to the stop point from 2 ms before the stamped
+            # instant to 0.3 s after it (at rest there, so the closest is the one at it)
+            near = np.flatnonzero((js_t >= s0 + t_rel - 0.002) & (js_t <= s0 + t_rel + 0.3))
             if near.size:
-                q_plan = plan.sample(js_t[near] - s0)[0]
-                err.append(np.abs(js_q[near] - q_plan).max())
+                q_stop = plan.sample(np.array([t_rel]))[0][0]
+                err.append(np.abs(js_q[near] - q_stop).max(axis=1).min())
     return np.array(err)
 
 
