@@ -311,6 +311,8 @@ class Controller:
             now = max(now, self.t_step)
             if plan.start_now:
                 plan.start = now
+            else:
+                self._follow_on(plan, now)
             goal = Goal(plan)
             if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
                 if self.pending is not None:
@@ -324,6 +326,28 @@ class Controller:
             self._activate(goal, now)
             return goal
 
+    def _follow_on(self, plan: JointTrajectoryPlan, now: float) -> None:
+        """Start a goal that continues the running trajectory at that trajectory's end.
+
+        A goal whose first point is where the running trajectory ends, stamped before that end
+        (the running one slipped, or the client sent its chain late), would have to splice into
+        the motion at its stamp, where the robot is somewhere else: a large correction that is
+        refused (DISCONTINUOUS_START, LIMIT_VIOLATED). It follows on instead: the schedule slips
+        to the end. Not when the robot is already at that first point at the stamp (a dwell at
+        the end of the running trajectory): that is an ordinary, seamless preemption.
+        """
+        m = self.motion
+        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
+            return
+        end = m.plan.start + m.plan.duration
+        tol = self.params.start_tolerance
+        if (
+            plan.start < end
+            and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
+            and np.abs(plan.q[0] - m.sample(max(plan.start, now))[0]).max() > tol
+        ):
+            plan.start = end
+
     def _activate(self, goal: Goal, now: float) -> None:
         """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``).
 
@@ -334,6 +358,18 @@ class Controller:
         q, qd, qdd = self.desired
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
+        if (
+            not moving
+            and not plan.start_now
+            and plan.start < now
+            and np.abs(plan.q[0] - q).max() <= self.params.start_tolerance
+        ):
+            # A goal that arrives after its stamped start (a client or a machine that was
+            # busy) and begins where the robot holds starts now from its first point: the
+            # schedule slips, as for a late loop period. Sampling it at its late time instead
+            # skipped its beginning, a jump from the robot at rest (DISCONTINUOUS_START: the
+            # bench's back-to-back cycles, whose next goal was sent a few ms too late).
+            plan.start = now
         if plan.t[0] > 0 and plan.start >= now - 1e-9:
             plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
             self.checker.check_lead_in(plan, qd)
@@ -465,8 +501,17 @@ class Controller:
                 err = np.abs(q - self.measured[0])
                 self.max_following_error = max(self.max_following_error, float(err.max()))
                 self._supervise(now, err)
+            # the motion itself goes with the command: a late next period (this machine's
+            # vCPUs are preempted for ms) costs the drive nothing if it samples the motion on
+            # its own meanwhile, where extrapolating the set-point cost up to 1.5 deg
+            m = self.motion
             cmd = JointCommand(
-                q.copy(), qd.copy(), qdd.copy(), self.effort_ff.copy(), dict(self.outputs)
+                q.copy(),
+                qd.copy(),
+                qdd.copy(),
+                self.effort_ff.copy(),
+                dict(self.outputs),
+                m.sample if m is not None else None,
             )
             wrc = self.hw.write(now, cmd)
             if wrc is not ReturnType.OK:

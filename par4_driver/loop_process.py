@@ -35,6 +35,7 @@ import os
 import pickle
 import select
 import signal
+import socket
 import struct
 import sys
 import threading
@@ -51,6 +52,9 @@ from .execution import GoalRejected, JointTrajectoryPlan, ResultCode
 from .realtime import set_realtime_priority
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
+
+#: the loop spins only this last part of each period [s] (see ``_Loop.run``)
+SPIN = 5e-5
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,11 @@ class LoopStats:
         self.n = 0
         self.overruns = 0
         self.last: float | None = None
+        # where a period's time goes, summed since activation [s]: spinning before the deadline
+        # (CPU), working (step, events, commands: CPU unless preempted), late past the deadline
+        self.spin = 0.0
+        self.work = 0.0
+        self.late = 0.0
 
     def tick(self, now: float) -> float:
         """Record a period ending at ``now`` [s]; return its length [s]."""
@@ -111,6 +120,9 @@ class LoopStats:
             "period_error_p99_ms": float(np.percentile(np.abs(s - self.period), 99) * 1e3),
             "overruns": float(self.overruns),
             "cycles": float(self.n),
+            "spin_us_per_period": self.spin / max(self.n, 1) * 1e6,
+            "work_us_per_period": self.work / max(self.n, 1) * 1e6,
+            "late_us_per_period": self.late / max(self.n, 1) * 1e6,
         }
 
 
@@ -173,6 +185,54 @@ class _EventPipe:
         self.conn.close()
 
 
+class _CommandReader:
+    """Reads the node's commands without ever waiting for the rest of one (and without a thread).
+
+    ``Connection.recv`` waits until a whole command is there; the node writes a command larger
+    than 16 KB (a plan part) as a header and then the body, and a node preempted between the
+    two (a busy machine: tens of ms) held the loop in ``recv`` that long (watchdog stop). Here
+    the bytes that are there are taken (``MSG_DONTWAIT`` on a duplicate of the pipe's socket)
+    and a command is handled once it is complete. Frames as ``multiprocessing.Connection``
+    writes them: 4-byte big-endian length (or -1 and an 8-byte length), then the pickle.
+    """
+
+    def __init__(self, conn) -> None:
+        self.sock = socket.socket(fileno=os.dup(conn.fileno()))
+        self.buf = bytearray()
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
+        select.select([self.sock], [], [], timeout)
+
+    def take(self) -> list[tuple]:
+        """The commands complete by now, in order (raises EOFError when the node is gone)."""
+        while True:
+            try:
+                data = self.sock.recv(1 << 16, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                break
+            if not data:
+                raise EOFError("the driver node closed the command pipe")
+            self.buf += data
+            if len(data) < 1 << 16:
+                break
+        out = []
+        buf = self.buf
+        while len(buf) >= 4:
+            (n,) = struct.unpack_from("!i", buf)
+            head = 4
+            if n == -1:
+                if len(buf) < 12:
+                    break
+                (n,) = struct.unpack_from("!Q", buf, 4)
+                head = 12
+            if len(buf) < head + n:
+                break
+            out.append(pickle.loads(bytes(buf[head : head + n])))
+            del buf[: head + n]
+        return out
+
+
 def _short(text: str, limit: int = 1500) -> str:
     """Messages travel in one pipe frame: keep them bounded."""
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -197,7 +257,8 @@ class _Loop:
         from .hardware.interface import load_plugin
 
         self.spec = spec
-        self.cmd = cmd
+        self.cmd = cmd  # replies go out on it; commands come in through self.commands
+        self.commands = _CommandReader(cmd)
         self.events = events
         config = load_robot_config(Path(spec.robot_config))
         self.hw = load_plugin(spec.plugin)
@@ -361,22 +422,33 @@ class _Loop:
         fb_every = max(1, round(self.spec.feedback_period / period))
         recent: collections.deque = collections.deque()
         k = 0
-        next_t = time.monotonic()
+        next_t = t_work = time.monotonic()
         while self.running:
             if not self.active:
-                if self.cmd.poll(0.02):
-                    self._reply(self.cmd.recv(), time.monotonic())
+                self.commands.wait(0.02)
+                for req in self.commands.take():
+                    self._reply(req, time.monotonic())
                     next_t = time.monotonic()
+                    k = 0
                 continue
             next_t += period
-            # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
-            remaining = next_t - time.monotonic()
-            if remaining > 2.5e-4:
-                time.sleep(remaining - 2e-4)
+            # Sleep to just before the deadline, then spin the last SPIN seconds: time.sleep
+            # (clock_nanosleep to an absolute time, no timer slack at SCHED_FIFO) wakes ~50 µs
+            # late here; spinning the last 0.2 ms cost 20 % of a core for nothing the motion
+            # needs (the set-point is sampled at the real time of each period).
+            t_sleep = time.monotonic()
+            remaining = next_t - t_sleep
+            if remaining > SPIN:
+                time.sleep(remaining - SPIN)
+            t_spin = time.monotonic()
             while time.monotonic() < next_t:
                 pass
             now = time.monotonic()
-            dt = self.stats.tick(now)
+            stats = self.stats
+            stats.spin += max(min(now, next_t) - t_spin, 0.0)
+            stats.late += max(now - next_t, 0.0)
+            stats.work += t_sleep - t_work if k else 0.0
+            dt = stats.tick(now)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
                 next_t = now
             if dt > 1.5 * period:
@@ -389,6 +461,7 @@ class _Loop:
                     f"watchdog: control loop missed its deadline (period {dt * 1e3:.1f} ms, "
                     f"{len(recent)} overruns in 1 s)",
                 )
+            t_work = now
             self.ctl.step(now)
             k += 1
             if k % js_every == 0 and self.ctl.measured is not None:
@@ -402,8 +475,8 @@ class _Loop:
             self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
-            while self.cmd.poll():
-                self._reply(self.cmd.recv(), now)
+            for req in self.commands.take():
+                self._reply(req, now)
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events

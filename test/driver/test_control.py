@@ -227,3 +227,84 @@ def test_a_queued_goal_due_just_before_the_end_waits_for_it(dyn, early) -> None:
     q = np.array([e[1] for e in log])
     qd = np.array([e[2] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_late_goal_that_starts_where_the_robot_holds_slips_instead_of_jumping(dyn) -> None:
+    """The bench's rejected cycles: the next goal of a back-to-back chain reached the driver a
+    few ms after its stamped start, with the robot at rest where that goal begins; sampling
+    it at its late time skipped its beginning (a jump: DISCONTINUOUS_START). It starts late
+    from its first point instead (the schedule slips), and a late goal that begins elsewhere is
+    still refused."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    t = run(ctl, t, start + go.duration + 0.01, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    late = start + go.duration  # stamped at g1's end, arriving 10 ms after it
+    g2 = ctl.submit(plan_of(ctl, back.samples, late), t)
+    assert g2.plan.start == pytest.approx(t)  # slipped to its arrival
+    n0 = len(log)
+    t = run(ctl, t, t + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05  # no jump
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+    # late and not where the robot is (it is at PICK now): refused, as before
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(plan_of(ctl, back.samples, t - 0.01), t)
+    assert err.value.code is ResultCode.DISCONTINUOUS_START
+
+
+@pytest.mark.parametrize("early", [0.03, 0.08])
+def test_a_goal_that_continues_the_running_one_but_is_stamped_early_follows_it(dyn, early) -> None:
+    """Under load the bench's chain fell behind the robot's slipped schedule: the next cycle,
+    which begins where the running one ends, arrived stamped before that end (more than
+    queue_slip) and was spliced into the motion at its stamp (LIMIT_VIOLATED,
+    DISCONTINUOUS_START). It follows on at the running trajectory's end instead."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    assert early > ctl.params.queue_slip
+    t = run(ctl, t, start + go.duration - early - 0.01, log)  # it arrives while g1 runs
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration - early), t)
+    assert g2.plan.start == pytest.approx(start + go.duration)
+    n0 = len(log)
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+
+
+def test_a_late_period_does_not_hurt_the_servo_following_error(dyn) -> None:
+    """This machine's vCPUs are preempted for milliseconds: a period 6 ms late must not make
+    the servo's following error jump (the drive extrapolating the last set-point did: 0.8 deg
+    on the Adept cycle); the command carries the motion, which the drive follows meanwhile."""
+    import math
+
+    from par4_planner.tools.demo import concatenate
+
+    def max_error(late: float) -> float:
+        ctl, _ = make(dyn, "servo")
+        a, _ = adept_from_home(dyn)
+        ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+        t = run(ctl, 0.0, a.duration + 0.2, [])
+        go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+        back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+        cycle = concatenate(go.samples, back.samples)
+        start = t + 0.01
+        ctl.submit(plan_of(ctl, cycle, start), t)
+        ctl.max_following_error = 0.0
+        for t_late in np.linspace(start + 0.02, start + cycle.t[-1] - 0.02, 5):
+            while t < t_late:
+                t += DT
+                ctl.step(t)
+            t += late  # this period comes late
+            ctl.step(t)
+        run(ctl, t, start + cycle.t[-1], [])
+        return math.degrees(ctl.max_following_error)
+
+    on_time, late = max_error(0.0), max_error(0.006)
+    assert on_time < 0.1
+    assert late <= 1.5 * on_time, (on_time, late)
