@@ -338,6 +338,18 @@ def main() -> int:
                 "cycles", 0.0
             )
             rows.append([f"{name}: loop {key} us per period", v / dn, "", "", "", ""])
+        # what the overruns came from, and the longest items (since activation)
+        for key in ("overruns_work", "overruns_wake", "gc_runs"):
+            v = s1.get(key, math.nan) - s0.get(key, 0.0)
+            rows.append([f"{name}: loop {key.replace('_', ' ')}", v, "", "", "", ""])
+        for key in ("command_us_per_period", "gc_us_per_period"):
+            v = s1.get(key, math.nan) * s1.get("cycles", 0.0) - s0.get(key, 0.0) * s0.get(
+                "cycles", 0.0
+            )
+            rows.append([f"{name}: loop {key.replace('_', ' ')}", v / dn, "", "", "", ""])
+        for key in ("work_max_ms", "command_max_ms", "gc_max_ms"):
+            rows.append([f"{name}: loop {key.replace('_', ' ')} (so far)", s1.get(key), "", "",
+                         "", ""])  # fmt: skip
         c = ph["cpu"]
         for proc, limit in (("loop", 20.0), ("state", 10.0), ("driver", 5.0)):
             tgt = f"<= {limit:g}" if name == "holding" else ""

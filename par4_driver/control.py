@@ -46,6 +46,10 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
+# A trajectory taking over the running one where that one is in its first state (q [rad],
+# q̇ [rad/s], q̈ [rad/s²]): within these the two agree at the junction and the hand-over needs no
+# splice (``Controller._continues``).
+HANDOVER_MATCH = (1e-6, 1e-4, 1e-2)
 
 
 class Mode(str, Enum):
@@ -358,6 +362,11 @@ class Controller:
         q, qd, qdd = self.desired
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
+        m = self.motion
+        ended = m is None or (
+            isinstance(m, SplicedTrajectory)
+            and now >= m.plan.start + m.plan.duration - 2 * self.params.period
+        )
         if (
             not moving
             and not plan.start_now
@@ -370,7 +379,14 @@ class Controller:
             # skipped its beginning, a jump from the robot at rest (DISCONTINUOUS_START: the
             # bench's back-to-back cycles, whose next goal was sent a few ms too late).
             plan.start = now
-        if plan.t[0] > 0 and plan.start >= now - 1e-9:
+        if moving and ended and self._continues(plan, now):
+            # A hand-over: the running trajectory ended where this one begins, and this one
+            # starts now (a period or a late period after its stamp). No correction to fade,
+            # nothing new to check: the set-point follows the plan at the real time, as in any
+            # period (checking the blend here cost 2–6 ms of one period: overruns at every
+            # back-to-back cycle).
+            pass
+        elif plan.t[0] > 0 and plan.start >= now - 1e-9:
             plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
             self.checker.check_lead_in(plan, qd)
         elif moving:
@@ -391,12 +407,7 @@ class Controller:
         motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
         if splice is not None:
             self._check_splice(motion, now, moving)
-        m = self.motion
         prev = self.goal
-        ended = m is None or (
-            isinstance(m, SplicedTrajectory)
-            and now >= m.plan.start + m.plan.duration - 2 * self.params.period
-        )
         if prev is not None and not prev.done.is_set() and ended:
             # The previous trajectory ran to its end (it may be waiting for its goal tolerance):
             # a goal taking over there is a hand-over, not a preemption. Back-to-back motion
@@ -414,6 +425,20 @@ class Controller:
         self.mode = Mode.EXECUTING
         self._next_output = 0
         self._goal_end_wait = None
+
+    def _continues(self, plan: JointTrajectoryPlan, now: float) -> bool:
+        """Whether ``plan`` continues the running motion: it starts by ``now`` from t = 0, and
+        the running motion at ``plan.start`` (the junction) is in the plan's first state
+        (q, q̇, q̈) within ``HANDOVER_MATCH``."""
+        m = self.motion
+        if m is None or plan.start_now or plan.t[0] > 0 or plan.start > now + 1e-9:
+            return False
+        first = plan.sample(0.0)
+        there = m.sample(plan.start)
+        return all(
+            float(np.abs(a - b).max()) <= tol
+            for a, b, tol in zip(first[:3], there[:3], HANDOVER_MATCH, strict=True)
+        )
 
     def _check_splice(self, motion: SplicedTrajectory, now: float, moving: bool) -> None:
         """The spliced motion (plan + fading correction) over the blend: limits, and the full

@@ -95,6 +95,34 @@ class LoopStats:
         self.spin = 0.0
         self.work = 0.0
         self.late = 0.0
+        # what each overrun came from: the work of the period before ran past this deadline,
+        # or the wake-up itself was late (the process was not scheduled: the machine's floor)
+        self.overruns_work = 0
+        self.overruns_wake = 0
+        self.work_max = 0.0  # longest work of one period [s]
+        self.commands = 0.0  # time handling the node's commands [s], and the longest
+        self.command_max = 0.0
+        self.gc_time = 0.0  # time in the garbage collector [s], collections, and the longest
+        self.gc_runs = 0
+        self.gc_max = 0.0
+        self._gc_t0 = 0.0
+
+    def on_gc(self, phase: str, info: dict) -> None:
+        """``gc.callbacks`` hook: time every collection."""
+        if phase == "start":
+            self._gc_t0 = time.perf_counter()
+        else:
+            d = time.perf_counter() - self._gc_t0
+            self.gc_time += d
+            self.gc_runs += 1
+            self.gc_max = max(self.gc_max, d)
+
+    def overrun_cause(self, work_end: float, deadline: float) -> None:
+        """Classify the overrun that just happened (``tick`` counted it)."""
+        if work_end > deadline - SPIN:
+            self.overruns_work += 1
+        else:
+            self.overruns_wake += 1
 
     def tick(self, now: float) -> float:
         """Record a period ending at ``now`` [s]; return its length [s]."""
@@ -123,6 +151,14 @@ class LoopStats:
             "spin_us_per_period": self.spin / max(self.n, 1) * 1e6,
             "work_us_per_period": self.work / max(self.n, 1) * 1e6,
             "late_us_per_period": self.late / max(self.n, 1) * 1e6,
+            "overruns_work": float(self.overruns_work),
+            "overruns_wake": float(self.overruns_wake),
+            "work_max_ms": self.work_max * 1e3,
+            "command_us_per_period": self.commands / max(self.n, 1) * 1e6,
+            "command_max_ms": self.command_max * 1e3,
+            "gc_runs": float(self.gc_runs),
+            "gc_us_per_period": self.gc_time / max(self.n, 1) * 1e6,
+            "gc_max_ms": self.gc_max * 1e3,
         }
 
 
@@ -447,8 +483,12 @@ class _Loop:
             stats = self.stats
             stats.spin += max(min(now, next_t) - t_spin, 0.0)
             stats.late += max(now - next_t, 0.0)
-            stats.work += t_sleep - t_work if k else 0.0
+            if k:
+                stats.work += t_sleep - t_work
+                stats.work_max = max(stats.work_max, t_sleep - t_work)
             dt = stats.tick(now)
+            if k and dt > 1.5 * period:
+                stats.overrun_cause(t_sleep, next_t)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
                 next_t = now
             if dt > 1.5 * period:
@@ -475,8 +515,12 @@ class _Loop:
             self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
+            t_cmd = time.monotonic()
             for req in self.commands.take():
                 self._reply(req, now)
+            d_cmd = time.monotonic() - t_cmd
+            stats.commands += d_cmd
+            stats.command_max = max(stats.command_max, d_cmd)
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events
@@ -543,6 +587,7 @@ def _child_main(spec: LoopSpec, cmd, evt) -> None:
     gc.collect()
     gc.set_threshold(50_000, 50, 100)
     gc.freeze()
+    gc.callbacks.append(lambda phase, info: loop.stats.on_gc(phase, info))
     cmd.send(("ok", {"hardware": {k: str(v) for k, v in loop.hw.status().items()}}))
     try:
         loop.run()

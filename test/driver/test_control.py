@@ -7,7 +7,7 @@ import pytest
 from driver_helpers import PICK, PLACE, adept_from_home, make_controller
 
 from par4_driver.control import GoalStatus, Mode
-from par4_driver.execution import GoalRejected, ResultCode, plan_from_points
+from par4_driver.execution import GoalRejected, ResultCode, SplicedTrajectory, plan_from_points
 from par4_planner.cycle import Law, MoveOptions, plan_move
 
 DT = 1e-3
@@ -192,6 +192,33 @@ def test_queued_goals_run_back_to_back(dyn) -> None:
     q = np.array([e[1] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
     np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.37e-3, 4.2e-3])
+def test_a_hand_over_follows_the_plan_without_a_splice_check(dyn, offset, monkeypatch) -> None:
+    """A queued goal that continues the running one takes over with no correction and no
+    re-check (the blend check cost 2–6 ms of a 1 ms period: an overrun at every back-to-back
+    cycle), whether the period falls on the junction, just after it, or a late period after
+    it (then the queued goal's schedule slips to that period: no jump)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
+    t = run(ctl, t, start + go.duration - 2 * DT, log)
+    calls: list = []
+    monkeypatch.setattr(ctl.checker, "check_samples", lambda *a, **k: calls.append(a))
+    t = start + go.duration + offset  # the first period at or after the junction
+    ctl.step(t)
+    assert ctl.goal is g2
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert calls == []
+    assert isinstance(ctl.motion, SplicedTrajectory)
+    assert ctl.motion.delta is None
+    # beyond one period late the queued goal's schedule slips: it starts from its first point
+    want = plan_of(ctl, back.samples, 0.0).sample(offset if offset <= DT else 0.0)
+    for got, exp in zip(ctl.desired, want[:3], strict=True):
+        np.testing.assert_allclose(got, exp, atol=1e-12)
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
 
 
 def test_a_stop_repeated_every_period_still_stops(dyn) -> None:
