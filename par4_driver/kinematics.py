@@ -32,6 +32,8 @@ MAX_STEP_XYZ = 0.2
 MAX_STEP_THETA = 0.5
 # Default margin [rad] beyond the workspace θ range accepted by the DGM (Kinematics.theta_margin).
 THETA_MARGIN = 0.35
+# Default margin [rad] beyond the joint limits within which the DGM accepts measured joints.
+JOINT_MARGIN = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +94,9 @@ class Kinematics:
         dgm_max_iterations: Newton iterations before the DGM reports non-convergence.
         theta_margin: how far [rad] beyond the workspace's θ range a measured plate angle is
             still accepted by the DGM (following error, a robot pushed by hand); the
-            closure's other solutions lie much further out (see ``dgm_one``).
+            closure's other solutions lie further out (see ``dgm_one``).
+        joint_margin: how far [rad] beyond the joint limits a measured joint is still
+            accepted by the DGM (a joint outside is an error, never taken modulo 2π).
     """
 
     # Elbow-out working mode: the root t = (K + J)/(√Δ − I) of (2.41), equivalently J_q[i, i] < 0.
@@ -105,6 +109,7 @@ class Kinematics:
         dgm_tolerance: float = 1e-12,
         dgm_max_iterations: int = 30,
         theta_margin: float = THETA_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
     ) -> None:
         self.config = config
         g = config.geometry
@@ -126,6 +131,15 @@ class Kinematics:
             raise KinematicsError(f"theta_margin = {theta_margin} rad: need 0 <= margin < pi/2")
         # The plate angles the DGM accepts; θ is wrapped into (θ_c − π, θ_c + π] first.
         self.theta_range = (ws.theta_min - theta_margin, ws.theta_max + theta_margin)
+        if not 0.0 <= joint_margin < math.pi:
+            raise KinematicsError(f"joint_margin = {joint_margin} rad: need 0 <= margin < pi")
+        self.joint_margin = joint_margin
+        # The joint values the DGM accepts [rad], per joint (4,) each.
+        self.joint_range = (
+            np.broadcast_to(np.asarray(self.q_min, dtype=float) - joint_margin, (4,)).copy(),
+            np.broadcast_to(np.asarray(self.q_max, dtype=float) + joint_margin, (4,)).copy(),
+        )
+        self._joint_lo, self._joint_hi = self.joint_range[0].tolist(), self.joint_range[1].tolist()
         self._theta_centre = 0.5 * (ws.theta_min + ws.theta_max)
         self.home_pose = np.array([0.0, 0.0, 0.5 * (ws.z_min + ws.z_max), 0.0])
         # Plain-float copies for the scalar DGM fast path (no numpy overhead per operation).
@@ -439,10 +453,16 @@ class Kinematics:
         - working mode elbow-out: J_q[i, i] = d_i·∂A_i/∂q_i < 0 for every chain (the IGM branch);
         - plate assembly: c_B − c_A = h n(θ) with θ, wrapped to (θ_c − π, θ_c + π] around the
           workspace centre θ_c, inside ``theta_range`` (the workspace's θ range widened by
-          ``theta_margin``). The closure (2.31) has other elbow-out solutions for the same q:
-          they turn the Π joint by more than ~106° (|θ| ≥ 1.85 rad on the default robot, over
-          thousands of random poses: test_kinematics), with D 4–10 cm away from the true pose.
-          Newton converges to them from seeds off by ≳ 1 rad in θ.
+          ``theta_margin``). The closure (2.31) has other elbow-out solutions for the same q,
+          with D 4–10 cm away from the true pose; Newton converges to them from seeds off by
+          ≳ 1 rad in θ. For poses in the workspace they turn the Π joint by more than ~106°
+          (|θ| ≥ 1.85 rad on the default robot, over thousands of random poses:
+          test_kinematics); for poses in the margin band (|θ| up to 1.135 rad) they come as
+          close as ~1.49 rad (test/peers/ISSUE9_CHECK.md). A plate turned beyond
+          ``theta_range`` is outside what this check can tell apart: the DGM may then return
+          the in-range solution instead of an error.
+        - joints within the joint limits widened by ``joint_margin`` (the closure sees q only
+          modulo 2π).
 
         The seed's θ is wrapped first (a seed 2π away is the same plate angle). When the seeded
         Newton fails or lands outside the assembly, a cold solve (``dgm_cold``) is tried before
@@ -457,6 +477,7 @@ class Kinematics:
             raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 values each")
         if not all(map(math.isfinite, qs + sd)):
             raise KinematicsError(f"joints {qs} / seed {sd}: non-finite value")
+        self._check_joint_range(qs)
         sd[3] = self._wrap(sd[3])
         res = self._newton_one(qs, sd)
         if res is not None:
@@ -469,7 +490,21 @@ class Kinematics:
         qs = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
         if len(qs) != 4 or not all(map(math.isfinite, qs)):
             raise KinematicsError(f"joints {qs}: need 4 finite values")
+        self._check_joint_range(qs)
         return self._cold_one(qs, "")
+
+    def _check_joint_range(self, qs: list[float]) -> None:
+        """Measured joints must lie within the joint limits widened by ``joint_margin``: the
+        closure only sees q modulo 2π, so an encoder value a turn off (or corrupt) would give the
+        pose of another angle without this check."""
+        lo, hi = self._joint_lo, self._joint_hi
+        for i, v in enumerate(qs):
+            if not lo[i] <= v <= hi[i]:
+                raise KinematicsError(
+                    f"DGM: joint_{i + 1} = {v:.6g} rad is outside its mechanical range "
+                    f"[{lo[i]:.3f}, {hi[i]:.3f}] rad (joint limits ± {self.joint_margin} rad): "
+                    "encoder fault, a wrapped or unreferenced encoder, or wrong offsets?"
+                )
 
     def _wrap(self, theta: float) -> float:
         """θ wrapped into (θ_c − π, θ_c + π] around the workspace centre θ_c [rad]."""
@@ -669,6 +704,14 @@ class Kinematics:
         if seed is not None:
             s, _ = _as_batch(seed, "seed")
             seeds = np.broadcast_to(s, (n, 4)).copy()
+        lo, hi = self.joint_range
+        out = np.any((qb < lo) | (qb > hi), axis=1)
+        if np.any(out):
+            k = int(np.flatnonzero(out)[0])
+            raise KinematicsError(
+                f"DGM: sample {k}, joints {qb[k].tolist()} rad: outside the joints' mechanical "
+                f"range (joint limits ± {self.joint_margin} rad)"
+            )
         X, good = self._assembled_batch(qb, seeds, self.theta_range)
         if not np.all(good):
             k = int(np.flatnonzero(~good)[0])

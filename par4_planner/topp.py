@@ -412,7 +412,7 @@ def _box_filtered(tk: F64, s: F64, v: F64, acc: F64, width: float) -> CubicLaw:
             np.where(before, 0.0, integ),
         )
 
-    if width <= 0:
+    if width <= 1e-9:  # a filter shorter than 1 ns changes nothing but adds rounding
         return CubicLaw(tk, s, v, np.concatenate([acc, [0.0]]), np.zeros(n - 1))
     raw = np.sort(np.concatenate([tk, tk + width]))
     knots = raw[np.concatenate([[True], np.diff(raw) > 1e-12])]

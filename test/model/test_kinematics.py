@@ -249,3 +249,19 @@ def test_dgm_theta_margin_is_validated(default_config: RobotConfig) -> None:
     kin = Kinematics(default_config, theta_margin=0.0)
     ws = default_config.workspace
     assert kin.theta_range == (ws.theta_min, ws.theta_max)
+
+
+def test_dgm_refuses_joints_outside_their_mechanical_range(kin: Kinematics) -> None:
+    """The closure sees q modulo 2π: a joint a turn off (or corrupt) is an error, not the pose
+    of another angle (found by the independent check, test/peers/ISSUE9_CHECK.md)."""
+    X = np.array([0.0, 0.0, -0.6, 0.0])
+    q = kin.joints_from_pose(X)
+    for bad in (q + np.r_[2 * math.pi, 0, 0, 0], np.r_[1e6, q[1:]], q - 2 * math.pi):
+        with pytest.raises(KinematicsError, match="outside its mechanical range"):
+            kin.dgm_one(bad, X)
+        with pytest.raises(KinematicsError, match="outside its mechanical range"):
+            kin.dgm_cold(bad)
+        with pytest.raises(KinematicsError, match="mechanical range"):
+            kin.pose_from_joints(np.vstack([q, bad]))
+    with pytest.raises(KinematicsError, match="joint_margin"):
+        Kinematics(kin.config, joint_margin=-0.1)
