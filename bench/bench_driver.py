@@ -27,6 +27,7 @@ Usage: ``python bench/bench_driver.py [--seconds 60]``.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import os
@@ -143,27 +144,25 @@ class Diagnostics:
         return self.items[-1] if self.items else (time.monotonic(), {})
 
 
-def cycle_for(client: StackClient, cycle, seconds: float) -> tuple[list[float], list]:
-    """Cycle back to back for ``seconds`` (the next goal queued while one runs)."""
-    starts, results = [], []
+def cycle_for(
+    client: StackClient, cycle, seconds: float, ahead: int = 3
+) -> tuple[list[float], list]:
+    """Cycle back to back for ``seconds``, keeping ``ahead`` goals queued beyond the running one
+    (the driver's ``queue_depth`` is 4): a client that falls behind by up to ``ahead`` cycles
+    still keeps the chain. Returns the stamped starts and the results, in order."""
+    starts, results, handles = [], [], collections.deque()
     start = client.now() + 0.3
     t_end = time.monotonic() + seconds
-    handle = client.send(client.trajectory(cycle, start=start))
-    starts.append(start)
     while True:
-        more = time.monotonic() < t_end
-        if more:
-            # back to back when this client keeps up; never a stamp already in the past when
-            # it does not (a loaded machine): a goal that ended before it arrives is refused
-            # (OLD_HEADER_TIMESTAMP), one that starts late where the robot is slips (driver)
-            nxt_start = max(start + cycle.t[-1], client.now() + 0.02)
-            nxt = client.send(client.trajectory(cycle, start=nxt_start))
-        results.append(client.result(handle, timeout=60))
-        if not more:
-            break
-        handle, start = nxt, nxt_start
-        starts.append(start)
-    return starts, results
+        while time.monotonic() < t_end and len(handles) <= ahead:
+            handles.append(client.send(client.trajectory(cycle, start=start)))
+            starts.append(start)
+            # back to back; never a stamp already in the past when this client fell behind
+            # more than the queue covers (a goal that ended before it arrives is refused)
+            start = max(start + cycle.t[-1], client.now() + 0.02)
+        if not handles:
+            return starts, results
+        results.append(client.result(handles.popleft(), timeout=60))
 
 
 def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:

@@ -82,6 +82,9 @@ class ControllerParams:
     # schedule slips) instead of preempting it: a late period or a slipped start upstream must
     # not turn back-to-back cycles into preemptions [s]
     queue_slip: float = 0.02
+    # future-stamped goals held while one runs (a chain of cycles sent ahead: the deeper, the
+    # more a slow or preempted client can fall behind without breaking the chain)
+    queue_depth: int = 4
     following_error_limit: float = 0.1  # watchdog: any |desired − actual| beyond → stop [rad]
     stop_velocity: float = 54.9
     stop_acceleration: float = 1000.0
@@ -101,6 +104,7 @@ class ControllerParams:
         ("start_tolerance", 0.0, True),
         ("blend_time", 0.0, False),
         ("queue_slip", 0.0, True),
+        ("queue_depth", 1, True),
         ("following_error_limit", 0.0, False),
         ("stop_velocity", 0.0, False),
         ("stop_acceleration", 0.0, False),
@@ -119,6 +123,8 @@ class ControllerParams:
             if not ok:
                 rule = f">= {low:g}" if inclusive else f"> {low:g}"
                 raise ConfigError(f"{name} = {v!r}: must be finite and {rule}")
+        if self.queue_depth != int(self.queue_depth):
+            raise ConfigError(f"queue_depth = {self.queue_depth!r}: must be a whole number")
         if self.period > 0.1:
             raise ConfigError(f"period = {self.period} s: at most 0.1 s (update_rate >= 10 Hz)")
         if self.blend_time < self.period:
@@ -214,7 +220,8 @@ class Controller:
         self.mode = Mode.DISABLED
         self.reason = ""
         self.goal: Goal | None = None
-        self.pending: Goal | None = None  # a queued goal that starts at its header.stamp
+        # future-stamped goals, by start time; each starts at its header.stamp
+        self.queue: list[Goal] = []
         self.motion: SplicedTrajectory | _TimedMove | None = None
         self.measured: tuple[F64, F64, F64] | None = None  # q, q̇, effort
         self.desired = (np.zeros(4), np.zeros(4), np.zeros(4))
@@ -319,16 +326,43 @@ class Controller:
                 self._follow_on(plan, now)
             goal = Goal(plan)
             if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
-                if self.pending is not None:
-                    self.pending.finish(
-                        GoalStatus.PREEMPTED,
-                        ResultCode.PREEMPTED,
-                        "replaced by a newer queued goal",
-                    )
-                self.pending = goal
+                self._enqueue(goal)
                 return goal
             self._activate(goal, now)
             return goal
+
+    @property
+    def pending(self) -> Goal | None:
+        """The next queued goal (None when the queue is empty)."""
+        return self.queue[0] if self.queue else None
+
+    def _enqueue(self, goal: Goal) -> None:
+        """Queue a future-stamped goal. It replaces the queued goals that start at or after it
+        (a newer plan for that time); the queue holds at most ``queue_depth`` goals."""
+        start = goal.plan.start
+        keep = [g for g in self.queue if g.plan.start < start - 1e-9]
+        for g in self.queue[len(keep) :]:
+            g.finish(GoalStatus.PREEMPTED, ResultCode.PREEMPTED, "replaced by a newer queued goal")
+        if len(keep) >= self.params.queue_depth:
+            self.queue = keep
+            raise GoalRejected(
+                ResultCode.INVALID_GOAL,
+                f"the queue is full: {len(keep)} goals wait for their start (queue_depth "
+                f"{self.params.queue_depth}); send it when one has started",
+            )
+        self.queue = [*keep, goal]
+
+    def _slip_queue(self, first: JointTrajectoryPlan) -> None:
+        """After ``first`` slipped, the queued goals that continue it (each beginning where the
+        one before ends, stamped before that end now) slip with it: the chain stays a chain."""
+        end, last_q = first.start + first.duration, first.q[-1]
+        tol = self.params.start_tolerance
+        for g in self.queue:
+            p = g.plan
+            if p.start >= end or np.abs(p.q[0] - last_q).max() > tol:
+                break
+            p.start = end
+            end, last_q = p.start + p.duration, p.q[-1]
 
     def _follow_on(self, plan: JointTrajectoryPlan, now: float) -> None:
         """Start a goal that continues the running trajectory at that trajectory's end.
@@ -343,8 +377,14 @@ class Controller:
         m = self.motion
         if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
             return
-        end = m.plan.start + m.plan.duration
         tol = self.params.start_tolerance
+        if self.queue:  # it continues the last queued goal, which has not started yet
+            last = self.queue[-1].plan
+            end = last.start + last.duration
+            if last.start < plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
+                plan.start = end
+            return
+        end = m.plan.start + m.plan.duration
         if (
             plan.start < end
             and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
@@ -470,8 +510,8 @@ class Controller:
         """Cancel a goal: the active one by a controlled stop, a queued one at once (it never
         starts); either ends CANCELED."""
         with self.lock:
-            if goal is self.pending and not goal.done.is_set():
-                self.pending = None
+            if goal in self.queue and not goal.done.is_set():
+                self.queue.remove(goal)
                 goal.cancel_requested = True
                 goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, "canceled before its start")
             elif goal is self.goal and not goal.done.is_set():
@@ -546,12 +586,13 @@ class Controller:
     def _advance(self, now: float) -> None:
         pending = self.pending
         due = pending is not None and now >= pending.plan.start - 1e-9
-        if due and not self._finish_first(now):
-            self.pending = None
+        if pending is not None and due and not self._finish_first(now):
+            self.queue.pop(0)
             # A late loop period must not skip the start of a queued goal (that would be a jump
             # from where the previous goal left the robot): the schedule slips instead.
             if now - pending.plan.start > self.params.period:
                 pending.plan.start = now
+                self._slip_queue(pending.plan)
             if self.mode in (Mode.EXECUTING, Mode.IDLE):
                 try:
                     self._activate(pending, now)
@@ -671,10 +712,17 @@ class Controller:
             self.effort_ff = np.zeros(4)
 
     def _start_stop(self, now: float, reason: str) -> None:
-        if self.pending is not None:
-            self.pending.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
-            self.pending = None
+        for g in self.queue:
+            g.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
+        self.queue = []
         q, qd, qdd = self.desired
+        m = self.motion
+        if m is not None and now > self.t_step + 1e-9:
+            # called before the step of a late period (the loop's watchdog): the motion went on
+            # meanwhile (and the drive with it), so the stop starts from its state now, not
+            # from the set-point of the last period (a 37 ms stall at 10 rad/s: 0.37 rad back)
+            q, qd, qdd, _ = m.sample(now)
+            self.desired = (q, qd, qdd)
         p = self.params
         if np.abs(qd).max() < 1e-9 and np.abs(qdd).max() < 1e-9:
             self.motion = None

@@ -99,7 +99,8 @@ class DriverNode(LifecycleNode):
             "max_duration": GoalBounds().max_duration,
         }
         for f in CONTROLLER_FIELDS:
-            defaults[f] = float(getattr(ControllerParams(), f))
+            v = getattr(ControllerParams(), f)
+            defaults[f] = v if isinstance(v, int) else float(v)
         for name, value in defaults.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)

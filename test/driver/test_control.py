@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from driver_helpers import PICK, PLACE, adept_from_home, make_controller
@@ -335,3 +337,91 @@ def test_a_late_period_does_not_hurt_the_servo_following_error(dyn) -> None:
     on_time, late = max_error(0.0), max_error(0.006)
     assert on_time < 0.1
     assert late <= 1.5 * on_time, (on_time, late)
+
+
+def _chain(ctl, go, back, start: float, n: int, t: float) -> tuple[list, list[float]]:
+    """Submit ``n`` alternating go/back goals stamped back to back from ``start`` at time t."""
+    goals, starts = [], []
+    s = start
+    for k in range(n):
+        move = go if k % 2 == 0 else back
+        goals.append(ctl.submit(plan_of(ctl, move.samples, s), t))
+        starts.append(s)
+        s += move.duration
+    return goals, starts
+
+
+def test_a_chain_of_queued_goals_runs_back_to_back(dyn) -> None:
+    """A client that sends a chain ahead (4 goals while the first runs): each starts at its stamp,
+    every one succeeds, and the set-point never jumps."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 5, t)
+    assert ctl.goal is goals[0]
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, starts[-1] + back.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 5, [g.message for g in goals]
+    assert [g.plan.start for g in goals] == pytest.approx(starts)
+    q = np.array([e[1] for e in log])
+    qd = np.array([e[2] for e in log])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_full_queue_refuses_the_new_goal_and_keeps_the_queued_ones(dyn) -> None:
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    ctl.set_params(replace(ctl.params, queue_depth=2))
+    goals, starts = _chain(ctl, go, back, start, 3, t)  # one running, two queued
+    end = starts[-1] + go.duration
+    with pytest.raises(GoalRejected, match="queue is full") as err:
+        ctl.submit(plan_of(ctl, back.samples, end), t)
+    assert err.value.code is ResultCode.INVALID_GOAL
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, end + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+
+
+def test_a_queued_goal_replaces_those_at_or_after_its_start_and_cancel_removes_one(dyn) -> None:
+    ctl, go, back, _log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
+    newer = ctl.submit(plan_of(ctl, go.samples, starts[2]), t)  # a new plan for goal 2's time
+    assert goals[2].status is GoalStatus.PREEMPTED
+    assert goals[3].status is GoalStatus.PREEMPTED
+    assert ctl.queue == [goals[1], newer]
+    ctl.cancel(goals[1], t)
+    assert goals[1].status is GoalStatus.CANCELED
+    assert ctl.queue == [newer]
+
+
+def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
+    """A period 30 ms late (more than queue_slip) at a queued goal's start: that goal slips to
+    it, and the goals queued after it, which continue it, slip too instead of preempting it."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    t = run(ctl, t, starts[1] - DT, log)
+    t = starts[1] + 0.03  # the late period
+    ctl.step(t)
+    assert ctl.goal is goals[1]
+    assert goals[1].plan.start == pytest.approx(t)
+    assert goals[2].plan.start == pytest.approx(t + back.duration)
+    t = run(ctl, t, goals[2].plan.start + go.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+
+
+def test_a_watchdog_stop_after_a_stall_starts_from_the_motion_now(dyn) -> None:
+    """The loop's watchdog stops the robot before the step of a late period. The motion (and
+    the drive following it) went on during the stall: the stop must start from the motion's
+    state now, not from the last period's set-point (under load, a 37 ms stall at speed made
+    the stop start 0.23 rad behind the robot: following-error fault)."""
+    ctl, _ = make(dyn, "servo")
+    a, _ = adept_from_home(dyn)
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, 0.4 * a.duration, [])
+    assert np.abs(ctl.desired[1]).max() > 3.0  # at speed
+    t += 0.037  # the stall
+    want = ctl.motion.sample(t)
+    ctl.stop(t, "watchdog: control loop missed its deadline")
+    for got, exp in zip(ctl.desired, want[:3], strict=True):
+        np.testing.assert_allclose(got, exp, atol=1e-12)
+    ctl.max_following_error = 0.0
+    t = run(ctl, t, t + 0.3, [])
+    assert ctl.mode is Mode.IDLE, ctl.reason
+    assert ctl.max_following_error < 0.02
