@@ -172,17 +172,18 @@ def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:
         [[m.position[m.name.index(n)] for n in JOINTS] for _, _, m in client.joint_states]
     )
     err = []
-    for s0, r in zip(starts, results, strict=True):
+    for _, r in zip(starts, results, strict=True):
         if r.error_code != 0:
             continue  # a rejected cycle did not move
+        # when it really started (the driver slips a late goal's schedule: not its stamp)
+        s0 = r.actual_start.sec + r.actual_start.nanosec * 1e-9
         for t_rel in t_stops:
-            # the driver slips a late goal's start (the stamp is not when it ran): the stop
-            # is the joint state closest to the stop point from 2 ms before the stamped
-            # instant to 0.3 s after it (at rest there, so the closest is the one at it)
-            near = np.flatnonzero((js_t >= s0 + t_rel - 0.002) & (js_t <= s0 + t_rel + 0.3))
+            # the joint states within 2 ms of the stop instant, each against the plan at its
+            # own stamp (a state 1 ms off the instant is ~0.03 deg away at 1000 rad/s²)
+            near = np.flatnonzero(np.abs(js_t - (s0 + t_rel)) <= 0.002)
             if near.size:
-                q_stop = plan.sample(np.array([t_rel]))[0][0]
-                err.append(np.abs(js_q[near] - q_stop).max(axis=1).min())
+                q_plan = plan.sample(js_t[near] - s0)[0]
+                err.append(np.abs(js_q[near] - q_plan).max())
     return np.array(err)
 
 

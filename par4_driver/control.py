@@ -155,6 +155,9 @@ class Goal:
     fired: list[tuple[float, str, bool]] = field(default_factory=list)  # (plan time, name, val)
     done: threading.Event = field(default_factory=threading.Event)
     cancel_requested: bool = False
+    # monotonic time [s] the trajectory's t = 0 fell on when it became active: its stamp,
+    # unless the schedule slipped (a late goal or period, a follow-on); None: never active
+    started_at: float | None = None
 
     def finish(self, status: GoalStatus, code: ResultCode, message: str = "") -> None:
         if self.done.is_set():
@@ -462,6 +465,7 @@ class Controller:
             )
         self._abort_goal(ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED)
         self.goal, self.motion = goal, motion
+        goal.started_at = plan.start
         self.mode = Mode.EXECUTING
         self._next_output = 0
         self._goal_end_wait = None

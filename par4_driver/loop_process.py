@@ -16,7 +16,8 @@ monotonic times from ``time.monotonic()``, which both processes share):
 - events (loop → node), never waited for: ``("js", stamp_ns, q, q̇, effort)`` at the
   joint_states rate, ``("out", name, value, time_from_start)`` when a timed output fires,
   ``("fb", goal_id, desired, actual, progress)`` every ``feedback_period`` for the active
-  goal, ``("done", goal_id, status, code, message, max_error, final_error)`` once per goal,
+  goal, ``("done", goal_id, status, code, message, max_error, final_error, started_at)`` once
+  per goal,
   ``("log", level, text)``.
 
 Events are written to a non-blocking pipe from the loop itself (no thread to share the
@@ -566,6 +567,7 @@ class _Loop:
                     _short(goal.message),
                     np.asarray(goal.max_error, dtype=float).tolist(),
                     np.asarray(goal.final_error, dtype=float).tolist(),
+                    goal.started_at,
                 )
             )
 
@@ -609,6 +611,7 @@ class GoalProxy:
     message: str = ""
     max_error: list[float] = field(default_factory=lambda: [0.0] * 4)
     final_error: list[float] = field(default_factory=lambda: [0.0] * 4)
+    started_at: float | None = None  # monotonic time the trajectory started [s] (see Goal)
     desired: tuple | None = None  # (q, q̇, q̈) lists
     actual: tuple | None = None  # (q, q̇, effort) lists
     progress: float = 0.0
@@ -781,9 +784,10 @@ class LoopClient:
         if item[0] == "fb":
             proxy.desired, proxy.actual, proxy.progress = item[2], item[3], item[4]
             return
-        _, _, status, code, message, max_error, final_error = item
+        _, _, status, code, message, max_error, final_error, started_at = item
         proxy.status, proxy.code, proxy.message = GoalStatus(status), ResultCode(code), message
         proxy.max_error, proxy.final_error = max_error, final_error
+        proxy.started_at = started_at
         proxy.done.set()
 
     def _abort_open_goals(self, why: str) -> None:

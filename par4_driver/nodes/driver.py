@@ -464,6 +464,9 @@ class DriverNode(LifecycleNode):
         result.error_code, result.error_string = int(goal.code), goal.message
         result.max_following_error = [float(v) for v in goal.max_error]
         result.final_error = [float(v) for v in goal.final_error]
+        if goal.started_at is not None:
+            ns = round((goal.started_at + self._ros_minus_monotonic()) * 1e9)
+            result.actual_start.sec, result.actual_start.nanosec = divmod(ns, 10**9)
         self._finish(handle, goal)
         return result
 
