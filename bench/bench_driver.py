@@ -149,17 +149,25 @@ def cycle_for(
 ) -> tuple[list[float], list]:
     """Cycle back to back for ``seconds``, keeping ``ahead`` goals queued beyond the running one
     (the driver's ``queue_depth`` is 4): a client that falls behind by up to ``ahead`` cycles
-    still keeps the chain. Returns the stamped starts and the results, in order."""
+    still keeps the chain. Returns the stamped starts and the results, in order.
+
+    Each stamp is decided just before its goal is sent: the next cycle's slot in the chain, or,
+    when this client fell behind by more than the queue covers, now plus twice the longest
+    acceptance seen (a goal the driver can only check after its trajectory ended would be
+    refused as OLD_HEADER_TIMESTAMP: under load acceptance took up to 0.5 s).
+    """
     starts, results, handles = [], [], collections.deque()
-    start = client.now() + 0.3
+    slot = client.now() + 0.3
+    accept = 0.05  # longest acceptance so far [s]
     t_end = time.monotonic() + seconds
     while True:
         while time.monotonic() < t_end and len(handles) <= ahead:
+            t_send = client.now()
+            start = max(slot, t_send + 2 * accept)
             handles.append(client.send(client.trajectory(cycle, start=start)))
+            accept = max(accept, client.now() - t_send)
             starts.append(start)
-            # back to back; never a stamp already in the past when this client fell behind
-            # more than the queue covers (a goal that ended before it arrives is refused)
-            start = max(start + cycle.t[-1], client.now() + 0.02)
+            slot = start + cycle.t[-1]
         if not handles:
             return starts, results
         results.append(client.result(handles.popleft(), timeout=60))

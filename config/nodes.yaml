@@ -23,7 +23,8 @@ par4_driver:
                                      # for its end (schedule slips) instead of preempting it [s]
     queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
                                      # ahead); a goal replaces the queued ones starting at or
-                                     # after it; beyond this many, INVALID_GOAL (queue full)
+                                     # after it; beyond this many, INVALID_GOAL (queue full);
+                                     # at most 5 (each goal in flight holds an executor thread)
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
     max_overruns_per_s: 500          # watchdog: more overruns (> 1.5 periods) in 1 s stop it

@@ -158,6 +158,8 @@ class Goal:
     # monotonic time [s] the trajectory's t = 0 fell on when it became active: its stamp,
     # unless the schedule slipped (a late goal or period, a follow-on); None: never active
     started_at: float | None = None
+    # the requested start (monotonic [s], from header.stamp; ``plan.start`` may slip later)
+    stamp: float = 0.0
 
     def finish(self, status: GoalStatus, code: ResultCode, message: str = "") -> None:
         if self.done.is_set():
@@ -325,9 +327,9 @@ class Controller:
             now = max(now, self.t_step)
             if plan.start_now:
                 plan.start = now
-            else:
-                self._follow_on(plan, now)
-            goal = Goal(plan)
+            goal = Goal(plan, stamp=plan.start)
+            if not plan.start_now:
+                self._follow_on(goal, now)
             if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
                 self._enqueue(goal)
                 return goal
@@ -340,10 +342,10 @@ class Controller:
         return self.queue[0] if self.queue else None
 
     def _enqueue(self, goal: Goal) -> None:
-        """Queue a future-stamped goal. It replaces the queued goals that start at or after it
-        (a newer plan for that time); the queue holds at most ``queue_depth`` goals."""
-        start = goal.plan.start
-        keep = [g for g in self.queue if g.plan.start < start - 1e-9]
+        """Queue a future-stamped goal. It replaces the queued goals stamped at or after its own
+        stamp (a newer plan for that time: the stamps, not the starts, which may have slipped);
+        the queue holds at most ``queue_depth`` goals."""
+        keep = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
         for g in self.queue[len(keep) :]:
             g.finish(GoalStatus.PREEMPTED, ResultCode.PREEMPTED, "replaced by a newer queued goal")
         if len(keep) >= self.params.queue_depth:
@@ -367,8 +369,8 @@ class Controller:
             p.start = end
             end, last_q = p.start + p.duration, p.q[-1]
 
-    def _follow_on(self, plan: JointTrajectoryPlan, now: float) -> None:
-        """Start a goal that continues the running trajectory at that trajectory's end.
+    def _follow_on(self, goal: Goal, now: float) -> None:
+        """Start a goal that continues the chain at the end of the goal it continues.
 
         A goal whose first point is where the running trajectory ends, stamped before that end
         (the running one slipped, or the client sent its chain late), would have to splice into
@@ -376,15 +378,21 @@ class Controller:
         refused (DISCONTINUOUS_START, LIMIT_VIOLATED). It follows on instead: the schedule slips
         to the end. Not when the robot is already at that first point at the stamp (a dwell at
         the end of the running trajectory): that is an ordinary, seamless preemption.
+
+        With goals queued, the goal it continues is the last one stamped before it (a chain's
+        stamps increase even when the driver's schedule slipped behind them); goals stamped at
+        or after it are replaced (``_enqueue``).
         """
+        plan = goal.plan
         m = self.motion
         if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
             return
         tol = self.params.start_tolerance
-        if self.queue:  # it continues the last queued goal, which has not started yet
-            last = self.queue[-1].plan
+        earlier = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
+        if earlier:  # it continues the last of them, which has not started yet
+            last = earlier[-1].plan
             end = last.start + last.duration
-            if last.start < plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
+            if plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
                 plan.start = end
             return
         end = m.plan.start + m.plan.duration

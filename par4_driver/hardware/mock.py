@@ -109,7 +109,7 @@ class MockParams:
 HOLD_ACCELERATION = 5e-3
 HOLD_VELOCITY = 10e-3
 #: a command older than this [s] is late: the drive samples the command's ``ahead`` trajectory
-#: when it has one (buffered mode), for at most ``AHEAD_MAX`` [s] (then it holds as above)
+#: when it has one (buffered mode), for at most ``AHEAD_MAX`` [s], then holds where it ended
 AHEAD_AFTER = 1.25e-3
 AHEAD_MAX = 50e-3
 
@@ -161,7 +161,8 @@ class MockHardware(HardwareInterface):
         self._model_age = self.params.model_every
         self._A = np.eye(4)
         self._b_nf = np.zeros(4)
-        self._Minv = np.eye(4)
+        self._Minv_rows: list[list[float]] = []  # (A + h Kd + h² Kp)⁻¹ and A, as rows
+        self._A_rows: list[list[float]] = []
         self._Minv_key: tuple[int, float] | None = None
         self._model_version = 0  # bumped at each refresh of A (keys the cached inverse)
         q0 = self.params.initial_position
@@ -318,6 +319,10 @@ class MockHardware(HardwareInterface):
             ahead = self.cmd.ahead if self.t_cmd is not None else None
             if ahead is not None and AHEAD_AFTER < tc <= AHEAD_MAX:
                 self.q, self.qd, qdd, _ = ahead(self.t_cmd + tc)  # a late master's trajectory
+            elif ahead is not None and tc > AHEAD_MAX:
+                # the buffered trajectory ran out: the drive holds where it ended
+                self.q = ahead(self.t_cmd + AHEAD_MAX)[0]
+                self.qd, qdd = np.zeros(4), np.zeros(4)
             else:
                 # the ideal robot is wherever the last command says it is by now; only a
                 # stalled master (tens of ms) stops the extrapolation
@@ -361,51 +366,74 @@ class MockHardware(HardwareInterface):
         if not self._refresh_model():
             return ReturnType.ERROR
         A = self._A
-        ff = np.asarray(cmd.effort, dtype=float)
-        if not np.any(ff):
-            ff = p.ka_ff * cfg.dynamics.i_act * np.asarray(cmd.acceleration)
-        ff = ff + p.kv_ff * cfg.dynamics.f_v * np.asarray(cmd.velocity)
+        ff_arr = np.asarray(cmd.effort, dtype=float)
+        if not np.any(ff_arr):
+            ff_arr = p.ka_ff * cfg.dynamics.i_act * np.asarray(cmd.acceleration)
+        ff_arr = ff_arr + p.kv_ff * cfg.dynamics.f_v * np.asarray(cmd.velocity)
         # ≤ 0.6 ms integration steps: a period a few µs longer than 1 ms keeps its 2 steps
         # of 0.5 ms (and the cached implicit-step matrix) instead of 3 new ones
         n = max(p.substeps, math.ceil(dt / 6e-4))
         h = round(dt / n, 5)  # 10 µs grid: the implicit-step matrix is reused across periods
         if h <= 0.0:
             return ReturnType.OK
-        q_cmd0 = np.asarray(cmd.position, dtype=float)
-        v_cmd = np.asarray(cmd.velocity, dtype=float)
-        a_cmd = np.asarray(cmd.acceleration, dtype=float)
+        # Implicit in the PD terms (the drive's stiff loop would make explicit Euler ring):
+        # (A + h Kd + h² Kp) q̇⁺ = A q̇ + h (Kp e + Kd v_ref + rest)
+        if self._Minv_key != (self._model_version, h):
+            Minv = np.linalg.inv(A + (h * p.kd + h * h * p.kp) * np.eye(4))
+            self._Minv_rows, self._A_rows = Minv.tolist(), A.tolist()
+            self._Minv_key = (self._model_version, h)
+        # The substeps in plain floats: at 4 joints numpy's per-call overhead was most of the
+        # loop process's CPU (the same arithmetic, ~4x cheaper).
+        M, Ar = self._Minv_rows, self._A_rows
+        kp, kd, ki, ilim = p.kp, p.kd, p.ki, p.integral_limit
+        fs, fv = self.plant.params.f_s, self.plant.params.f_v
+        ff, b = ff_arr.tolist(), self._b_nf.tolist()
+        q, qd, integral = self.q.tolist(), self.qd.tolist(), self.integral.tolist()
+        qc, vc, ac = (
+            np.asarray(x, dtype=float).tolist()
+            for x in (cmd.position, cmd.velocity, cmd.acceleration)
+        )
         t0 = (now - dt) - (self.t_cmd if self.t_cmd is not None else now - dt)
         ahead = cmd.ahead if self.t_cmd is not None else None
+        tau = [0.0] * 4
+        r4 = range(4)
         for k in range(n):
-            # the drive interpolates the set-point after its time (second-order hold); a late
-            # master's trajectory, when the command brought it, is followed instead
+            # the drive interpolates the set-point after its time (second-order hold, ``_hold``);
+            # a late master's trajectory, when the command brought it, is followed instead
             tk = t0 + (k + 1) * h
             if ahead is not None and AHEAD_AFTER < tk <= AHEAD_MAX:
-                q_ref, v_ref = ahead(self.t_cmd + tk)[:2]
+                qa, va = ahead(self.t_cmd + tk)[:2]
+                q_ref, v_ref = qa.tolist(), va.tolist()
+            elif ahead is not None and tk > AHEAD_MAX:  # the buffer ran out: hold its end
+                q_ref, v_ref = ahead(self.t_cmd + AHEAD_MAX)[0].tolist(), [0.0] * 4
             else:
-                q_ref, v_ref = _hold(q_cmd0, v_cmd, a_cmd, tk)
-            e = q_ref - self.q
-            self.integral = np.clip(
-                self.integral + p.ki * e * h, -p.integral_limit, p.integral_limit
-            )
-            rest = self.integral + ff - self._b_nf - self._friction(self.qd)
-            # Implicit in the PD terms (the drive's stiff loop would make explicit Euler ring):
-            # (A + h Kd + h² Kp) q̇⁺ = A q̇ + h (Kp e + Kd v_ref + rest)
-            if self._Minv_key != (self._model_version, h):
-                self._Minv = np.linalg.inv(A + (h * p.kd + h * h * p.kp) * np.eye(4))
-                self._Minv_key = (self._model_version, h)
-            qd_new = self._Minv @ (A @ self.qd + h * (p.kp * e + p.kd * v_ref + rest))
-            tau = p.kp * (e - h * qd_new) + p.kd * (v_ref - qd_new) + self.integral + ff
-            if np.any(np.abs(tau) > limit):  # saturated drive: the torque is what it is
-                tau = np.clip(tau, -limit, limit)
-                qd_new = self.qd + h * np.linalg.solve(
-                    A, tau - self._b_nf - self._friction(self.qd)
-                )
-            self.qd = qd_new
+                ta, tv = min(tk, HOLD_ACCELERATION), min(tk, HOLD_VELOCITY)
+                q_ref = [qc[i] + vc[i] * tv + ac[i] * ta * (tv - 0.5 * ta) for i in r4]
+                v_ref = [vc[i] + ac[i] * ta for i in r4] if tk <= HOLD_VELOCITY else [0.0] * 4
+            e = [q_ref[i] - q[i] for i in r4]
+            integral = [min(max(integral[i] + ki * e[i] * h, -ilim), ilim) for i in r4]
+            fr = [fs * ((qd[i] > 0.0) - (qd[i] < 0.0)) + fv * qd[i] for i in r4]
+            rhs = [
+                Ar[i][0] * qd[0] + Ar[i][1] * qd[1] + Ar[i][2] * qd[2] + Ar[i][3] * qd[3]
+                + h * (kp * e[i] + kd * v_ref[i] + integral[i] + ff[i] - b[i] - fr[i])
+                for i in r4
+            ]  # fmt: skip
+            qd_new = [M[i][0] * rhs[0] + M[i][1] * rhs[1] + M[i][2] * rhs[2] + M[i][3] * rhs[3]
+                      for i in r4]  # fmt: skip
+            tau = [
+                kp * (e[i] - h * qd_new[i]) + kd * (v_ref[i] - qd_new[i]) + integral[i] + ff[i]
+                for i in r4
+            ]
+            if max(abs(x) for x in tau) > limit:  # saturated drive: the torque is what it is
+                tau = [min(max(x, -limit), limit) for x in tau]
+                acc = np.linalg.solve(A, np.array(tau) - self._b_nf - np.array(fr))
+                qd_new = [qd[i] + h * float(acc[i]) for i in r4]
+            qd = qd_new
             if p.stall_axis:
-                self.qd[p.stall_axis - 1] = 0.0
-            self.q = self.q + self.qd * h
-        self.tau = tau
+                qd[p.stall_axis - 1] = 0.0
+            q = [q[i] + qd[i] * h for i in r4]
+        self.q, self.qd = np.array(q), np.array(qd)
+        self.integral, self.tau = np.array(integral), np.array(tau)
         if not np.all(np.isfinite(self.q)):
             self.error = "servo mock: the simulation diverged"
             return ReturnType.ERROR

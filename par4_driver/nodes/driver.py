@@ -75,7 +75,13 @@ CONTROLLER_FIELDS = tuple(
     if f not in ("period", "outputs", "joint_names")
 )
 
-__all__ = ["DriverNode", "main"]
+__all__ = ["EXECUTOR_THREADS", "DriverNode", "main"]
+
+#: threads of the node's executor. Each goal in flight (the running one and every queued one)
+#: holds one in its execute callback until it ends; the others answer goal requests, services,
+#: parameters and timers. With 3 threads and a chain of 4 goals, goal requests waited for a
+#: goal to end and arrived late (OLD_HEADER_TIMESTAMP): queue_depth is capped at this − 3.
+EXECUTOR_THREADS = 8
 
 
 class DriverNode(LifecycleNode):
@@ -154,6 +160,11 @@ class DriverNode(LifecycleNode):
         if not 1 <= values["max_overruns_per_s"] <= rate:
             raise Par4Error(
                 f"max_overruns_per_s {values['max_overruns_per_s']}: must be in [1, update_rate]"
+            )
+        if values["queue_depth"] > EXECUTOR_THREADS - 3:
+            raise Par4Error(
+                f"queue_depth {values['queue_depth']}: at most {EXECUTOR_THREADS - 3} (each "
+                "goal in flight holds one of the node's executor threads until it ends)"
             )
         if not 0 <= values["realtime_priority"] <= 99:
             raise Par4Error(f"realtime_priority {values['realtime_priority']}: must be in [0, 99]")
@@ -606,7 +617,7 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver driver``."""
     rclpy.init(args=args)
     node = DriverNode()
-    executor = MultiThreadedExecutor(num_threads=3)
+    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
     executor.add_node(node)
     try:
         executor.spin()

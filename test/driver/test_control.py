@@ -425,3 +425,22 @@ def test_a_watchdog_stop_after_a_stall_starts_from_the_motion_now(dyn) -> None:
     t = run(ctl, t, t + 0.3, [])
     assert ctl.mode is Mode.IDLE, ctl.reason
     assert ctl.max_following_error < 0.02
+
+
+def test_a_chain_continues_when_the_driver_schedule_slipped_behind_the_stamps(dyn) -> None:
+    """The robot's schedule slipped 0.3 s (a late period at a hand-over) while the client keeps
+    stamping its chain on its own clock: the next goal's stamp now falls before the last queued
+    goal's (slipped) start. It continues that goal (stamps increase), it does not replace it."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)  # running + 2 queued
+    t = run(ctl, t, starts[1] - DT, log)
+    t = starts[1] + 0.3  # the late period: goals 1 and 2 slip by 0.3 s (the drive holds)
+    ctl.step(t)
+    assert goals[2].plan.start == pytest.approx(starts[2] + 0.3)
+    nxt = ctl.submit(plan_of(ctl, back.samples, starts[2] + go.duration), t)  # client's slot
+    assert nxt.plan.start == pytest.approx(goals[2].plan.start + go.duration)
+    assert ctl.queue == [goals[2], nxt]
+    t = run(ctl, t, nxt.plan.start + back.duration + 0.05, log)
+    assert [g.status for g in [*goals, nxt]] == [GoalStatus.SUCCEEDED] * 4, [
+        g.message for g in [*goals, nxt]
+    ]
