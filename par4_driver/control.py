@@ -375,9 +375,10 @@ class Controller:
         A goal whose first point is where the running trajectory ends, stamped before that end
         (the running one slipped, or the client sent its chain late), would have to splice into
         the motion at its stamp, where the robot is somewhere else: a large correction that is
-        refused (DISCONTINUOUS_START, LIMIT_VIOLATED). It follows on instead: the schedule slips
-        to the end. Not when the robot is already at that first point at the stamp (a dwell at
-        the end of the running trajectory): that is an ordinary, seamless preemption.
+        refused (DISCONTINUOUS_START, LIMIT_VIOLATED), or, for a cycle that begins where it ends,
+        a preemption of the running cycle at its start (the robot is at that point then). It
+        follows on instead: the schedule slips to the end. A goal stamped at or before the
+        running goal's stamp is a replacement, not a continuation.
 
         With goals queued, the goal it continues is the last one stamped before it (a chain's
         stamps increase even when the driver's schedule slipped behind them); goals stamped at
@@ -396,10 +397,11 @@ class Controller:
                 plan.start = end
             return
         end = m.plan.start + m.plan.duration
+        running = self.goal
         if (
             plan.start < end
             and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
-            and np.abs(plan.q[0] - m.sample(max(plan.start, now))[0]).max() > tol
+            and (running is None or goal.stamp > running.stamp + 1e-9)
         ):
             plan.start = end
 

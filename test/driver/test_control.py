@@ -444,3 +444,21 @@ def test_a_chain_continues_when_the_driver_schedule_slipped_behind_the_stamps(dy
     assert [g.status for g in [*goals, nxt]] == [GoalStatus.SUCCEEDED] * 4, [
         g.message for g in [*goals, nxt]
     ]
+
+
+def test_a_cycle_stamped_early_follows_the_running_cycle_instead_of_preempting_it(dyn) -> None:
+    """Cycles begin where they end (at PICK). The next one, stamped on a client clock that ran
+    ahead of the robot's slipped schedule, lands while the running cycle is still at PICK: the
+    robot is at its first point then, yet it must follow on at the end, not preempt the cycle
+    (31 of 90 bench cycles were PREEMPTED)."""
+    from par4_planner.tools.demo import concatenate
+
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    cycle = concatenate(go.samples, back.samples)
+    g1 = ctl.submit(plan_of(ctl, cycle, start), t)
+    t = run(ctl, t, start + 0.002, log)
+    g2 = ctl.submit(plan_of(ctl, cycle, start + 0.004), t)  # at PICK still, at its stamp
+    assert g2.plan.start == pytest.approx(start + cycle.t[-1])
+    t = run(ctl, t, g2.plan.start + cycle.t[-1] + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
