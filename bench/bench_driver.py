@@ -145,20 +145,24 @@ class Diagnostics:
 
 
 def cycle_for(
-    client: StackClient, cycle, seconds: float, ahead: int = 3
-) -> tuple[list[float], list]:
+    client: StackClient, cycle, seconds: float, recover, ahead: int = 3
+) -> tuple[list[float], list, int]:
     """Cycle back to back for ``seconds``, keeping ``ahead`` goals queued beyond the running one
     (the driver's ``queue_depth`` is 4): a client that falls behind by up to ``ahead`` cycles
-    still keeps the chain. Returns the stamped starts and the results, in order.
+    still keeps the chain. Returns the stamped starts, the results in order, and how many times
+    the chain broke.
 
     Each stamp is decided just before its goal is sent: the next cycle's slot in the chain, or,
     when this client fell behind by more than the queue covers, now plus twice the longest
     acceptance seen (a goal the driver can only check after its trajectory ended would be
-    refused as OLD_HEADER_TIMESTAMP: under load acceptance took up to 0.5 s).
+    refused as OLD_HEADER_TIMESTAMP: under load acceptance took up to 0.5 s). When a goal fails
+    (a watchdog stop, a rejection), the goals queued behind it are drained and ``recover()``
+    brings the robot back to the cycle's start from where it is, so one failure counts once.
     """
     starts, results, handles = [], [], collections.deque()
     slot = client.now() + 0.3
     accept = 0.05  # longest acceptance so far [s]
+    breaks = 0
     t_end = time.monotonic() + seconds
     while True:
         while time.monotonic() < t_end and len(handles) <= ahead:
@@ -169,8 +173,15 @@ def cycle_for(
             starts.append(start)
             slot = start + cycle.t[-1]
         if not handles:
-            return starts, results
-        results.append(client.result(handles.popleft(), timeout=60))
+            return starts, results, breaks
+        res = client.result(handles.popleft(), timeout=60)
+        results.append(res)
+        if res.error_code != 0:
+            breaks += 1
+            while handles:  # the chain behind it is void; keep its results for the counts
+                results.append(client.result(handles.popleft(), timeout=60))
+            recover()
+            slot = client.now() + 0.3
 
 
 def stop_point_errors(client, plan, starts, results, t_stops) -> np.ndarray:
@@ -277,6 +288,18 @@ def main() -> int:
         phases["holding"] = {"diag": (diag0, diags.latest()), "cpu": cpu.percent(0, 1)}
         phases["holding"]["ros"] = (t_wall0, client.now())
         client.result(client.send(client.trajectory(approach.samples)))
+
+        def recover() -> None:
+            """Clear a fault and move to the cycle's start from the measured joints."""
+            client.enable()
+            time.sleep(0.1)
+            q = client.joint_states[-1][2]
+            q = np.array([q.position[q.name.index(n)] for n in JOINTS])
+            X = dyn.kin.pose_from_joints(q)
+            here = np.r_[X[:3], float(dyn.kin.tool_yaw(X[3]))]
+            back_to = plan_move(config, here, PICK, MoveOptions(), dynamics=dyn)
+            client.result(client.send(client.trajectory(back_to.samples)))
+
         for name, load in (("cycling", False), ("cycling + load", True)):
             if load:
                 busy = [start_floor("busy") for _ in range(os.cpu_count() or 2)]
@@ -284,7 +307,7 @@ def main() -> int:
             d0 = diags.latest()
             cpu.mark()
             r0 = client.now()
-            starts, results = cycle_for(client, cycle, args.seconds)
+            starts, results, breaks = cycle_for(client, cycle, args.seconds, recover)
             cpu.mark()
             if load:
                 for b in busy:
@@ -297,6 +320,7 @@ def main() -> int:
                 "cpu": cpu.percent(n - 2, n - 1),
                 "starts": starts,
                 "results": results,
+                "breaks": breaks,
                 "ros": (r0, client.now()),
             }
     finally:
@@ -316,7 +340,8 @@ def main() -> int:
             if "rejected" in line or "ERROR" in line:
                 print("  node:", line.rstrip())
     floor = json.loads(bare_out.strip().splitlines()[-1])
-    bare_overruns = np.array(floor["overruns"])
+    bare = np.array(floor["overruns"]).reshape(-1, 2)
+    bare_overruns, bare_lengths = bare[:, 0], bare[:, 1]
     published = client.js_published
 
     rows: list[list] = []
@@ -328,6 +353,10 @@ def main() -> int:
         r = ratio(drv, flo)
         target = "<= 1.2" if name.startswith("cycling") else ""
         rows.append([f"{name}: loop overruns (> 1.5 ms), driver", drv, flo, "bare loop", "", ""])
+        in_phase = (bare_overruns > t0) & (bare_overruns <= t1)
+        rows.append([f"{name}: longest period ms, driver (so far)", s1.get("period_longest_ms"),
+                     float(bare_lengths[in_phase].max() * 1e3) if in_phase.any() else 1.0,
+                     "bare loop (phase)", "", ""])  # fmt: skip
         rows.append(
             [
                 f"{name}: overruns driver / bare loop",
@@ -402,6 +431,16 @@ def main() -> int:
         results = ph["results"]
         codes = [ResultCode(r.error_code).name for r in results]
         bad = [c for c in codes if c != "SUCCESSFUL"]
+        rows.append(
+            [
+                f"{name}: chain broken (each: one failed goal, re-approach)",
+                ph["breaks"],
+                0,
+                "",
+                "0",
+                verdict(ph["breaks"] == 0),
+            ]
+        )
         rows.append(
             [
                 f"{name}: goals rejected or aborted",

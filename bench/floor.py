@@ -3,7 +3,8 @@
 - ``loop``: a bare ``SCHED_FIFO`` 50 Python loop, GC disabled, that does nothing but wait for
   1 ms deadlines (sleep, then spin the last 0.2 ms: the floor of ENVIRONMENT.md). It counts its
   periods longer than 1.5 ms exactly as the driver's ``LoopStats`` does and, at SIGINT, prints
-  one JSON line: the monotonic times of those overruns, its period count and its CPU time.
+  one JSON line: the monotonic times and lengths of those overruns, its period count and its CPU
+  time.
 - ``relay``: a bare rclpy node that republishes every ``joint_states`` as a
   ``geometry_msgs/PoseStamped`` on ``floor/relay_pose`` with the same header stamp (the state
   node minus its DGM): the latency floor of a subscribe → publish hop in rclpy on this machine.
@@ -49,7 +50,7 @@ def bare_loop() -> None:
             pass
         now = time.monotonic()
         if now - last > 1.5 * PERIOD:
-            overruns.append(now)
+            overruns.append((now, now - last))  # when, and how long the period was [s]
         last = now
         n += 1
         if now - next_t > PERIOD:  # fell behind by a whole period: resynchronise (as the driver)

@@ -473,7 +473,15 @@ class Controller:
                 f"completed; the next goal took over at its end (error "
                 f"{np.abs(err).max():.5f} rad)",
             )
-        self._abort_goal(ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED)
+        if prev is not None and not prev.done.is_set() and isinstance(m, SplicedTrajectory):
+            left = m.plan.start + m.plan.duration - now
+            why = (
+                f"preempted by a newer goal {left:.3f} s before its end (the newer one stamped "
+                f"{goal.stamp - prev.stamp:+.3f} s after it)"
+            )
+        else:
+            why = "preempted by a newer goal"
+        self._abort_goal(ResultCode.PREEMPTED, why, GoalStatus.PREEMPTED)
         self.goal, self.motion = goal, motion
         goal.started_at = plan.start
         self.mode = Mode.EXECUTING

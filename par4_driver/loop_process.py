@@ -98,6 +98,7 @@ class LoopStats:
         self.late = 0.0
         # what each overrun came from: the work of the period before ran past this deadline,
         # or the wake-up itself was late (the process was not scheduled: the machine's floor)
+        self.longest = 0.0  # longest period since activation [s]
         self.overruns_work = 0
         self.overruns_wake = 0
         self.work_max = 0.0  # longest work of one period [s]
@@ -133,6 +134,7 @@ class LoopStats:
             self.n += 1
             if dt > 1.5 * self.period:
                 self.overruns += 1
+            self.longest = max(self.longest, dt)
         self.last = now
         return dt
 
@@ -152,6 +154,7 @@ class LoopStats:
             "spin_us_per_period": self.spin / max(self.n, 1) * 1e6,
             "work_us_per_period": self.work / max(self.n, 1) * 1e6,
             "late_us_per_period": self.late / max(self.n, 1) * 1e6,
+            "period_longest_ms": self.longest * 1e3,
             "overruns_work": float(self.overruns_work),
             "overruns_wake": float(self.overruns_wake),
             "work_max_ms": self.work_max * 1e3,

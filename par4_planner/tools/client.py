@@ -21,6 +21,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.conversions import point_msg
@@ -100,6 +101,7 @@ class StackClient:
         )
         if poses:
             self.node.create_subscription(PoseStamped, "tcp_pose", self._on_pose, 200)
+        self._enable = None
         self.executor = MultiThreadedExecutor(num_threads=2)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -118,6 +120,20 @@ class StackClient:
 
     def _on_pose(self, msg: PoseStamped, info) -> None:
         self.poses.append((info["received_timestamp"] * 1e-9, self._stamp(msg), msg))
+
+    def enable(self, timeout: float = 5.0) -> str:
+        """Call the driver's ``~/enable`` (holds the current position; clears a fault)."""
+        if self._enable is None:
+            self._enable = self.node.create_client(Trigger, "par4_driver/enable")
+        if not self._enable.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError("par4_driver/enable service not found")
+        fut = self._enable.call_async(Trigger.Request())
+        t_end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > t_end:
+                raise TimeoutError("par4_driver/enable did not answer")
+            time.sleep(0.001)
+        return fut.result().message
 
     def now(self) -> float:
         """ROS time [s]."""
