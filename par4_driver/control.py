@@ -330,7 +330,11 @@ class Controller:
             goal = Goal(plan, stamp=plan.start)
             if not plan.start_now:
                 self._follow_on(goal, now)
-            if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
+            # Queued while a goal runs, and also while earlier goals wait for their start: a
+            # robot idle in a gap of the chain must not start a later goal before them (the
+            # earlier one preempted it when it fell due: the preemptions under load).
+            future = plan.start > now + 2 * self.params.period
+            if future and (self.mode is Mode.EXECUTING or self.queue):
                 self._enqueue(goal)
                 return goal
             self._activate(goal, now)
@@ -385,9 +389,6 @@ class Controller:
         or after it are replaced (``_enqueue``).
         """
         plan = goal.plan
-        m = self.motion
-        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
-            return
         tol = self.params.start_tolerance
         earlier = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
         if earlier:  # it continues the last of them, which has not started yet
@@ -395,6 +396,9 @@ class Controller:
             end = last.start + last.duration
             if plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
                 plan.start = end
+            return
+        m = self.motion
+        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
             return
         end = m.plan.start + m.plan.duration
         running = self.goal

@@ -462,3 +462,60 @@ def test_a_cycle_stamped_early_follows_the_running_cycle_instead_of_preempting_i
     t = run(ctl, t, g2.plan.start + cycle.t[-1] + 0.05, log)
     assert g1.status is GoalStatus.SUCCEEDED, g1.message
     assert g2.status is GoalStatus.SUCCEEDED, g2.message
+
+
+def test_a_robot_idle_in_a_gap_of_the_chain_queues_later_goals_behind_the_waiting_one(dyn):
+    """A client that fell behind leaves a gap: the running goal ends with the next one still
+    waiting for its start, and the robot is idle. A goal arriving then, stamped after the waiting
+    one, must queue behind it, not start at once (the waiting one preempted it when it fell due:
+    every chain break under load in the bench)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g0 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    s1 = start + go.duration + 0.2  # a gap of 0.2 s
+    g1 = ctl.submit(plan_of(ctl, back.samples, s1), t)
+    t = run(ctl, t, start + go.duration + 0.1, log)  # g0 done, g1 waiting, robot idle
+    assert g0.status is GoalStatus.SUCCEEDED, g0.message
+    assert ctl.mode is Mode.IDLE
+    g2 = ctl.submit(plan_of(ctl, go.samples, s1 + back.duration), t)
+    assert ctl.queue == [g1, g2]
+    t = run(ctl, t, s1 + back.duration + go.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_chain_survives_a_slow_client_and_late_periods(dyn, seed) -> None:
+    """15 s of back-to-back cycles with a client like the bench's (3 goals ahead, each stamped
+    when sent: its slot in the chain or, when behind, now + twice the longest acceptance), whose
+    goals take up to 0.45 s to reach the driver and whose results up to 0.3 s to be read, and
+    1 % of periods 2–15 ms late: no goal fails (this simulation broke the chain ~30 times in 30 s
+    before goals were queued behind waiting ones, by stamp)."""
+    from par4_planner.tools.demo import concatenate
+
+    rng = np.random.default_rng(seed)
+    ctl, go, back, _, t, _ = _at_pick(dyn)
+    cycle = concatenate(go.samples, back.samples)
+    slot, accept, inflight, goals = t + 0.3, 0.05, [], []
+    busy_until, arriving = t, None
+    end = t + 15.0
+    while t < end:
+        t += DT if rng.random() > 0.01 else rng.uniform(2e-3, 15e-3)
+        ctl.step(t)
+        if t < busy_until:
+            continue
+        if arriving is not None:  # the goal reaches the driver now
+            stamp, t_send = arriving
+            arriving = None
+            g = ctl.submit(plan_of(ctl, cycle, stamp), t)
+            goals.append(g)
+            inflight.append(g)
+            accept, slot = max(accept, t - t_send), stamp + cycle.t[-1]
+        elif len(inflight) <= 3:
+            delay = rng.uniform(0.0, 0.45) if rng.random() < 0.3 else rng.uniform(0.0, 0.02)
+            arriving, busy_until = (max(slot, t + 2 * accept), t), t + delay
+        elif inflight[0].done.is_set():
+            inflight.pop(0)
+            busy_until = t + (rng.uniform(0.0, 0.3) if rng.random() < 0.2 else 0.0)
+    done = [g for g in goals if g.done.is_set()]
+    assert len(done) > 40
+    assert [g.message for g in done if g.code is not ResultCode.SUCCESSFUL] == []
