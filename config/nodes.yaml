@@ -21,6 +21,10 @@ par4_driver:
     blend_time: 0.05                 # splice fade-out of a preempting goal [s]
     queue_slip: 0.02                 # a queued goal due < this before the running one ends waits
                                      # for its end (schedule slips) instead of preempting it [s]
+    queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
+                                     # ahead); a goal replaces the queued ones starting at or
+                                     # after it; beyond this many, INVALID_GOAL (queue full);
+                                     # at most 5 (each goal in flight holds an executor thread)
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
     max_overruns_per_s: 500          # watchdog: more overruns (> 1.5 periods) in 1 s stop it
@@ -42,7 +46,9 @@ par4_driver:
     # joint_states_rate, outputs, realtime_priority, max_period, max_overruns_per_s, home_pose.
     # joint_names[i] is the ROS name of chain i + 1 everywhere (goals, joint_states, feedback);
     # give par4_state the same list.
-par4_state:
+par4_state:                          # parameters are read once at start-up: this node offers no
+                                     # parameter services (ros2 param cannot list or set them; each
+                                     # service cost CPU at every one of its 250 wake-ups a second)
   ros__parameters:
     robot_config: ""
     joint_names: [joint_1, joint_2, joint_3, joint_4]

@@ -45,6 +45,10 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
+# A trajectory taking over the running one where that one is in its first state (q [rad],
+# q̇ [rad/s], q̈ [rad/s²]): within these the two agree at the junction and the hand-over needs no
+# splice (``Controller._continues``).
+HANDOVER_MATCH = (1e-6, 1e-4, 1e-2)
 
 
 class Mode(str, Enum):
@@ -77,6 +81,9 @@ class ControllerParams:
     # schedule slips) instead of preempting it: a late period or a slipped start upstream must
     # not turn back-to-back cycles into preemptions [s]
     queue_slip: float = 0.02
+    # future-stamped goals held while one runs (a chain of cycles sent ahead: the deeper, the
+    # more a slow or preempted client can fall behind without breaking the chain)
+    queue_depth: int = 4
     following_error_limit: float = 0.1  # watchdog: any |desired − actual| beyond → stop [rad]
     stop_velocity: float = 54.9
     stop_acceleration: float = 1000.0
@@ -96,6 +103,7 @@ class ControllerParams:
         ("start_tolerance", 0.0, True),
         ("blend_time", 0.0, False),
         ("queue_slip", 0.0, True),
+        ("queue_depth", 1, True),
         ("following_error_limit", 0.0, False),
         ("stop_velocity", 0.0, False),
         ("stop_acceleration", 0.0, False),
@@ -114,6 +122,8 @@ class ControllerParams:
             if not ok:
                 rule = f">= {low:g}" if inclusive else f"> {low:g}"
                 raise ConfigError(f"{name} = {v!r}: must be finite and {rule}")
+        if self.queue_depth != int(self.queue_depth):
+            raise ConfigError(f"queue_depth = {self.queue_depth!r}: must be a whole number")
         if self.period > 0.1:
             raise ConfigError(f"period = {self.period} s: at most 0.1 s (update_rate >= 10 Hz)")
         if self.blend_time < self.period:
@@ -144,6 +154,11 @@ class Goal:
     fired: list[tuple[float, str, bool]] = field(default_factory=list)  # (plan time, name, val)
     done: threading.Event = field(default_factory=threading.Event)
     cancel_requested: bool = False
+    # monotonic time [s] the trajectory's t = 0 fell on when it became active: its stamp,
+    # unless the schedule slipped (a late goal or period, a follow-on); None: never active
+    started_at: float | None = None
+    # the requested start (monotonic [s], from header.stamp; ``plan.start`` may slip later)
+    stamp: float = 0.0
 
     def finish(self, status: GoalStatus, code: ResultCode, message: str = "") -> None:
         if self.done.is_set():
@@ -209,7 +224,8 @@ class Controller:
         self.mode = Mode.DISABLED
         self.reason = ""
         self.goal: Goal | None = None
-        self.pending: Goal | None = None  # a queued goal that starts at its header.stamp
+        # future-stamped goals, by start time; each starts at its header.stamp
+        self.queue: list[Goal] = []
         self.motion: SplicedTrajectory | _TimedMove | None = None
         self.measured: tuple[F64, F64, F64] | None = None  # q, q̇, effort
         self.desired = (np.zeros(4), np.zeros(4), np.zeros(4))
@@ -310,18 +326,87 @@ class Controller:
             now = max(now, self.t_step)
             if plan.start_now:
                 plan.start = now
-            goal = Goal(plan)
-            if self.mode is Mode.EXECUTING and plan.start > now + 2 * self.params.period:
-                if self.pending is not None:
-                    self.pending.finish(
-                        GoalStatus.PREEMPTED,
-                        ResultCode.PREEMPTED,
-                        "replaced by a newer queued goal",
-                    )
-                self.pending = goal
+            goal = Goal(plan, stamp=plan.start)
+            if not plan.start_now:
+                self._follow_on(goal, now)
+            # Queued while a goal runs, and also while earlier goals wait for their start: a
+            # robot idle in a gap of the chain must not start a later goal before them (the
+            # earlier one preempted it when it fell due: the preemptions under load).
+            future = plan.start > now + 2 * self.params.period
+            if future and (self.mode is Mode.EXECUTING or self.queue):
+                self._enqueue(goal)
                 return goal
             self._activate(goal, now)
             return goal
+
+    @property
+    def pending(self) -> Goal | None:
+        """The next queued goal (None when the queue is empty)."""
+        return self.queue[0] if self.queue else None
+
+    def _enqueue(self, goal: Goal) -> None:
+        """Queue a future-stamped goal. It replaces the queued goals stamped at or after its own
+        stamp (a newer plan for that time: the stamps, not the starts, which may have slipped);
+        the queue holds at most ``queue_depth`` goals."""
+        keep = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
+        for g in self.queue[len(keep) :]:
+            g.finish(GoalStatus.PREEMPTED, ResultCode.PREEMPTED, "replaced by a newer queued goal")
+        if len(keep) >= self.params.queue_depth:
+            self.queue = keep
+            raise GoalRejected(
+                ResultCode.INVALID_GOAL,
+                f"the queue is full: {len(keep)} goals wait for their start (queue_depth "
+                f"{self.params.queue_depth}); send it when one has started",
+            )
+        self.queue = [*keep, goal]
+
+    def _slip_queue(self, first: JointTrajectoryPlan) -> None:
+        """After ``first`` slipped, the queued goals that continue it (each beginning where the
+        one before ends, stamped before that end now) slip with it: the chain stays a chain."""
+        end, last_q = first.start + first.duration, first.q[-1]
+        tol = self.params.start_tolerance
+        for g in self.queue:
+            p = g.plan
+            if p.start >= end or np.abs(p.q[0] - last_q).max() > tol:
+                break
+            p.start = end
+            end, last_q = p.start + p.duration, p.q[-1]
+
+    def _follow_on(self, goal: Goal, now: float) -> None:
+        """Start a goal that continues the chain at the end of the goal it continues.
+
+        A goal whose first point is where the running trajectory ends, stamped before that end
+        (the running one slipped, or the client sent its chain late), would have to splice into
+        the motion at its stamp, where the robot is somewhere else: a large correction that is
+        refused (DISCONTINUOUS_START, LIMIT_VIOLATED), or, for a cycle that begins where it ends,
+        a preemption of the running cycle at its start (the robot is at that point then). It
+        follows on instead: the schedule slips to the end. A goal stamped at or before the
+        running goal's stamp is a replacement, not a continuation.
+
+        With goals queued, the goal it continues is the last one stamped before it (a chain's
+        stamps increase even when the driver's schedule slipped behind them); goals stamped at
+        or after it are replaced (``_enqueue``).
+        """
+        plan = goal.plan
+        tol = self.params.start_tolerance
+        earlier = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
+        if earlier:  # it continues the last of them, which has not started yet
+            last = earlier[-1].plan
+            end = last.start + last.duration
+            if plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
+                plan.start = end
+            return
+        m = self.motion
+        if self.mode is not Mode.EXECUTING or not isinstance(m, SplicedTrajectory):
+            return
+        end = m.plan.start + m.plan.duration
+        running = self.goal
+        if (
+            plan.start < end
+            and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
+            and (running is None or goal.stamp > running.stamp + 1e-9)
+        ):
+            plan.start = end
 
     def _activate(self, goal: Goal, now: float) -> None:
         """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``).
@@ -333,7 +418,31 @@ class Controller:
         q, qd, qdd = self.desired
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
-        if plan.t[0] > 0 and plan.start >= now - 1e-9:
+        m = self.motion
+        ended = m is None or (
+            isinstance(m, SplicedTrajectory)
+            and now >= m.plan.start + m.plan.duration - 2 * self.params.period
+        )
+        if (
+            not moving
+            and not plan.start_now
+            and plan.start < now
+            and np.abs(plan.q[0] - q).max() <= self.params.start_tolerance
+        ):
+            # A goal that arrives after its stamped start (a client or a machine that was
+            # busy) and begins where the robot holds starts now from its first point: the
+            # schedule slips, as for a late loop period. Sampling it at its late time instead
+            # skipped its beginning, a jump from the robot at rest (DISCONTINUOUS_START: the
+            # bench's back-to-back cycles, whose next goal was sent a few ms too late).
+            plan.start = now
+        if moving and ended and self._continues(plan, now):
+            # A hand-over: the running trajectory ended where this one begins, and this one
+            # starts now (a period or a late period after its stamp). No correction to fade,
+            # nothing new to check: the set-point follows the plan at the real time, as in any
+            # period (checking the blend here cost 2–6 ms of one period: overruns at every
+            # back-to-back cycle).
+            pass
+        elif plan.t[0] > 0 and plan.start >= now - 1e-9:
             plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
             self.checker.check_lead_in(plan, qd)
         elif moving:
@@ -354,12 +463,7 @@ class Controller:
         motion = SplicedTrajectory(plan, splice, now, self.params.blend_time)
         if splice is not None:
             self._check_splice(motion, now, moving)
-        m = self.motion
         prev = self.goal
-        ended = m is None or (
-            isinstance(m, SplicedTrajectory)
-            and now >= m.plan.start + m.plan.duration - 2 * self.params.period
-        )
         if prev is not None and not prev.done.is_set() and ended:
             # The previous trajectory ran to its end (it may be waiting for its goal tolerance):
             # a goal taking over there is a hand-over, not a preemption. Back-to-back motion
@@ -372,11 +476,34 @@ class Controller:
                 f"completed; the next goal took over at its end (error "
                 f"{np.abs(err).max():.5f} rad)",
             )
-        self._abort_goal(ResultCode.PREEMPTED, "preempted by a newer goal", GoalStatus.PREEMPTED)
+        if prev is not None and not prev.done.is_set() and isinstance(m, SplicedTrajectory):
+            left = m.plan.start + m.plan.duration - now
+            why = (
+                f"preempted by a newer goal {left:.3f} s before its end (the newer one stamped "
+                f"{goal.stamp - prev.stamp:+.3f} s after it)"
+            )
+        else:
+            why = "preempted by a newer goal"
+        self._abort_goal(ResultCode.PREEMPTED, why, GoalStatus.PREEMPTED)
         self.goal, self.motion = goal, motion
+        goal.started_at = plan.start
         self.mode = Mode.EXECUTING
         self._next_output = 0
         self._goal_end_wait = None
+
+    def _continues(self, plan: JointTrajectoryPlan, now: float) -> bool:
+        """Whether ``plan`` continues the running motion: it starts by ``now`` from t = 0, and
+        the running motion at ``plan.start`` (the junction) is in the plan's first state
+        (q, q̇, q̈) within ``HANDOVER_MATCH``."""
+        m = self.motion
+        if m is None or plan.start_now or plan.t[0] > 0 or plan.start > now + 1e-9:
+            return False
+        first = plan.sample(0.0)
+        there = m.sample(plan.start)
+        return all(
+            float(np.abs(a - b).max()) <= tol
+            for a, b, tol in zip(first[:3], there[:3], HANDOVER_MATCH, strict=True)
+        )
 
     def _check_splice(self, motion: SplicedTrajectory, now: float, moving: bool) -> None:
         """The spliced motion (plan + fading correction) over the blend: limits, and the full
@@ -408,8 +535,8 @@ class Controller:
         """Cancel a goal: the active one by a controlled stop, a queued one at once (it never
         starts); either ends CANCELED."""
         with self.lock:
-            if goal is self.pending and not goal.done.is_set():
-                self.pending = None
+            if goal in self.queue and not goal.done.is_set():
+                self.queue.remove(goal)
                 goal.cancel_requested = True
                 goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, "canceled before its start")
             elif goal is self.goal and not goal.done.is_set():
@@ -463,8 +590,17 @@ class Controller:
                 err = np.abs(q - self.measured[0])
                 self.max_following_error = max(self.max_following_error, float(err.max()))
                 self._supervise(now, err)
+            # the motion itself goes with the command: a late next period (this machine's
+            # vCPUs are preempted for ms) costs the drive nothing if it samples the motion on
+            # its own meanwhile, where extrapolating the set-point cost up to 1.5 deg
+            m = self.motion
             cmd = JointCommand(
-                q.copy(), qd.copy(), qdd.copy(), self.effort_ff.copy(), dict(self.outputs)
+                q.copy(),
+                qd.copy(),
+                qdd.copy(),
+                self.effort_ff.copy(),
+                dict(self.outputs),
+                m.sample if m is not None else None,
             )
             wrc = self.hw.write(now, cmd)
             if wrc is not ReturnType.OK:
@@ -474,12 +610,13 @@ class Controller:
     def _advance(self, now: float) -> None:
         pending = self.pending
         due = pending is not None and now >= pending.plan.start - 1e-9
-        if due and not self._finish_first(now):
-            self.pending = None
+        if pending is not None and due and not self._finish_first(now):
+            self.queue.pop(0)
             # A late loop period must not skip the start of a queued goal (that would be a jump
             # from where the previous goal left the robot): the schedule slips instead.
             if now - pending.plan.start > self.params.period:
                 pending.plan.start = now
+                self._slip_queue(pending.plan)
             if self.mode in (Mode.EXECUTING, Mode.IDLE):
                 try:
                     self._activate(pending, now)
@@ -599,10 +736,17 @@ class Controller:
             self.effort_ff = np.zeros(4)
 
     def _start_stop(self, now: float, reason: str) -> None:
-        if self.pending is not None:
-            self.pending.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
-            self.pending = None
+        for g in self.queue:
+            g.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
+        self.queue = []
         q, qd, qdd = self.desired
+        m = self.motion
+        if m is not None and now > self.t_step + 1e-9:
+            # called before the step of a late period (the loop's watchdog): the motion went on
+            # meanwhile (and the drive with it), so the stop starts from its state now, not
+            # from the set-point of the last period (a 37 ms stall at 10 rad/s: 0.37 rad back)
+            q, qd, qdd, _ = m.sample(now)
+            self.desired = (q, qd, qdd)
         p = self.params
         if np.abs(qd).max() < 1e-9 and np.abs(qdd).max() < 1e-9:
             self.motion = None

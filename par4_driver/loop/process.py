@@ -16,7 +16,8 @@ monotonic times from ``time.monotonic()``, which both processes share):
 - events (loop → node), never waited for: ``("js", stamp_ns, q, q̇, effort)`` at the
   joint_states rate, ``("out", name, value, time_from_start)`` when a timed output fires,
   ``("fb", goal_id, desired, actual, progress)`` every ``feedback_period`` for the active
-  goal, ``("done", goal_id, status, code, message, max_error, final_error)`` once per goal,
+  goal, ``("done", goal_id, status, code, message, max_error, final_error, started_at)`` once
+  per goal,
   ``("log", level, text)``.
 
 Events are written to a non-blocking pipe from the loop itself (no thread to share the
@@ -35,6 +36,7 @@ import os
 import pickle
 import select
 import signal
+import socket
 import struct
 import sys
 import threading
@@ -51,6 +53,9 @@ from par4_driver.errors import Par4Error
 from par4_driver.loop.realtime import set_realtime_priority
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
+
+#: the loop spins only this last part of each period [s] (see ``_Loop.run``)
+SPIN = 5e-5
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,40 @@ class LoopStats:
         self.n = 0
         self.overruns = 0
         self.last: float | None = None
+        # where a period's time goes, summed since activation [s]: spinning before the deadline
+        # (CPU), working (step, events, commands: CPU unless preempted), late past the deadline
+        self.spin = 0.0
+        self.work = 0.0
+        self.late = 0.0
+        # what each overrun came from: the work of the period before ran past this deadline,
+        # or the wake-up itself was late (the process was not scheduled: the machine's floor)
+        self.longest = 0.0  # longest period since activation [s]
+        self.overruns_work = 0
+        self.overruns_wake = 0
+        self.work_max = 0.0  # longest work of one period [s]
+        self.commands = 0.0  # time handling the node's commands [s], and the longest
+        self.command_max = 0.0
+        self.gc_time = 0.0  # time in the garbage collector [s], collections, and the longest
+        self.gc_runs = 0
+        self.gc_max = 0.0
+        self._gc_t0 = 0.0
+
+    def on_gc(self, phase: str, info: dict) -> None:
+        """``gc.callbacks`` hook: time every collection."""
+        if phase == "start":
+            self._gc_t0 = time.perf_counter()
+        else:
+            d = time.perf_counter() - self._gc_t0
+            self.gc_time += d
+            self.gc_runs += 1
+            self.gc_max = max(self.gc_max, d)
+
+    def overrun_cause(self, work_end: float, deadline: float) -> None:
+        """Classify the overrun that just happened (``tick`` counted it)."""
+        if work_end > deadline - SPIN:
+            self.overruns_work += 1
+        else:
+            self.overruns_wake += 1
 
     def tick(self, now: float) -> float:
         """Record a period ending at ``now`` [s]; return its length [s]."""
@@ -95,6 +134,7 @@ class LoopStats:
             self.n += 1
             if dt > 1.5 * self.period:
                 self.overruns += 1
+            self.longest = max(self.longest, dt)
         self.last = now
         return dt
 
@@ -111,6 +151,18 @@ class LoopStats:
             "period_error_p99_ms": float(np.percentile(np.abs(s - self.period), 99) * 1e3),
             "overruns": float(self.overruns),
             "cycles": float(self.n),
+            "spin_us_per_period": self.spin / max(self.n, 1) * 1e6,
+            "work_us_per_period": self.work / max(self.n, 1) * 1e6,
+            "late_us_per_period": self.late / max(self.n, 1) * 1e6,
+            "period_longest_ms": self.longest * 1e3,
+            "overruns_work": float(self.overruns_work),
+            "overruns_wake": float(self.overruns_wake),
+            "work_max_ms": self.work_max * 1e3,
+            "command_us_per_period": self.commands / max(self.n, 1) * 1e6,
+            "command_max_ms": self.command_max * 1e3,
+            "gc_runs": float(self.gc_runs),
+            "gc_us_per_period": self.gc_time / max(self.n, 1) * 1e6,
+            "gc_max_ms": self.gc_max * 1e3,
         }
 
 
@@ -173,6 +225,54 @@ class _EventPipe:
         self.conn.close()
 
 
+class _CommandReader:
+    """Reads the node's commands without ever waiting for the rest of one (and without a thread).
+
+    ``Connection.recv`` waits until a whole command is there; the node writes a command larger
+    than 16 KB (a plan part) as a header and then the body, and a node preempted between the
+    two (a busy machine: tens of ms) held the loop in ``recv`` that long (watchdog stop). Here
+    the bytes that are there are taken (``MSG_DONTWAIT`` on a duplicate of the pipe's socket)
+    and a command is handled once it is complete. Frames as ``multiprocessing.Connection``
+    writes them: 4-byte big-endian length (or -1 and an 8-byte length), then the pickle.
+    """
+
+    def __init__(self, conn) -> None:
+        self.sock = socket.socket(fileno=os.dup(conn.fileno()))
+        self.buf = bytearray()
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
+        select.select([self.sock], [], [], timeout)
+
+    def take(self) -> list[tuple]:
+        """The commands complete by now, in order (raises EOFError when the node is gone)."""
+        while True:
+            try:
+                data = self.sock.recv(1 << 16, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                break
+            if not data:
+                raise EOFError("the driver node closed the command pipe")
+            self.buf += data
+            if len(data) < 1 << 16:
+                break
+        out = []
+        buf = self.buf
+        while len(buf) >= 4:
+            (n,) = struct.unpack_from("!i", buf)
+            head = 4
+            if n == -1:
+                if len(buf) < 12:
+                    break
+                (n,) = struct.unpack_from("!Q", buf, 4)
+                head = 12
+            if len(buf) < head + n:
+                break
+            out.append(pickle.loads(bytes(buf[head : head + n])))
+            del buf[: head + n]
+        return out
+
+
 def _short(text: str, limit: int = 1500) -> str:
     """Messages travel in one pipe frame: keep them bounded."""
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -197,7 +297,8 @@ class _Loop:
         from par4_driver.model.config import load_robot_config
 
         self.spec = spec
-        self.cmd = cmd
+        self.cmd = cmd  # replies go out on it; commands come in through self.commands
+        self.commands = _CommandReader(cmd)
         self.events = events
         config = load_robot_config(Path(spec.robot_config))
         self.hw = load_plugin(spec.plugin)
@@ -361,22 +462,37 @@ class _Loop:
         fb_every = max(1, round(self.spec.feedback_period / period))
         recent: collections.deque = collections.deque()
         k = 0
-        next_t = time.monotonic()
+        next_t = t_work = time.monotonic()
         while self.running:
             if not self.active:
-                if self.cmd.poll(0.02):
-                    self._reply(self.cmd.recv(), time.monotonic())
+                self.commands.wait(0.02)
+                for req in self.commands.take():
+                    self._reply(req, time.monotonic())
                     next_t = time.monotonic()
+                    k = 0
                 continue
             next_t += period
-            # sleep most of the way, then spin: time.sleep alone overshoots by 50-100 µs
-            remaining = next_t - time.monotonic()
-            if remaining > 2.5e-4:
-                time.sleep(remaining - 2e-4)
+            # Sleep to just before the deadline, then spin the last SPIN seconds: time.sleep
+            # (clock_nanosleep to an absolute time, no timer slack at SCHED_FIFO) wakes ~50 µs
+            # late here; spinning the last 0.2 ms cost 20 % of a core for nothing the motion
+            # needs (the set-point is sampled at the real time of each period).
+            t_sleep = time.monotonic()
+            remaining = next_t - t_sleep
+            if remaining > SPIN:
+                time.sleep(remaining - SPIN)
+            t_spin = time.monotonic()
             while time.monotonic() < next_t:
                 pass
             now = time.monotonic()
-            dt = self.stats.tick(now)
+            stats = self.stats
+            stats.spin += max(min(now, next_t) - t_spin, 0.0)
+            stats.late += max(now - next_t, 0.0)
+            if k:
+                stats.work += t_sleep - t_work
+                stats.work_max = max(stats.work_max, t_sleep - t_work)
+            dt = stats.tick(now)
+            if k and dt > 1.5 * period:
+                stats.overrun_cause(t_sleep, next_t)
             if now - next_t > period:  # fell behind by a whole period: resynchronise
                 next_t = now
             if dt > 1.5 * period:
@@ -389,6 +505,7 @@ class _Loop:
                     f"watchdog: control loop missed its deadline (period {dt * 1e3:.1f} ms, "
                     f"{len(recent)} overruns in 1 s)",
                 )
+            t_work = now
             self.ctl.step(now)
             k += 1
             if k % js_every == 0 and self.ctl.measured is not None:
@@ -402,8 +519,12 @@ class _Loop:
             self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
-            while self.cmd.poll():
-                self._reply(self.cmd.recv(), now)
+            t_cmd = time.monotonic()
+            for req in self.commands.take():
+                self._reply(req, now)
+            d_cmd = time.monotonic() - t_cmd
+            stats.commands += d_cmd
+            stats.command_max = max(stats.command_max, d_cmd)
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events
@@ -449,6 +570,7 @@ class _Loop:
                     _short(goal.message),
                     np.asarray(goal.max_error, dtype=float).tolist(),
                     np.asarray(goal.final_error, dtype=float).tolist(),
+                    goal.started_at,
                 )
             )
 
@@ -470,6 +592,7 @@ def _child_main(spec: LoopSpec, cmd, evt) -> None:
     gc.collect()
     gc.set_threshold(50_000, 50, 100)
     gc.freeze()
+    gc.callbacks.append(lambda phase, info: loop.stats.on_gc(phase, info))
     cmd.send(("ok", {"hardware": {k: str(v) for k, v in loop.hw.status().items()}}))
     try:
         loop.run()
@@ -491,6 +614,7 @@ class GoalProxy:
     message: str = ""
     max_error: list[float] = field(default_factory=lambda: [0.0] * 4)
     final_error: list[float] = field(default_factory=lambda: [0.0] * 4)
+    started_at: float | None = None  # monotonic time the trajectory started [s] (see Goal)
     desired: tuple | None = None  # (q, q̇, q̈) lists
     actual: tuple | None = None  # (q, q̇, effort) lists
     progress: float = 0.0
@@ -663,9 +787,10 @@ class LoopClient:
         if item[0] == "fb":
             proxy.desired, proxy.actual, proxy.progress = item[2], item[3], item[4]
             return
-        _, _, status, code, message, max_error, final_error = item
+        _, _, status, code, message, max_error, final_error, started_at = item
         proxy.status, proxy.code, proxy.message = GoalStatus(status), ResultCode(code), message
         proxy.max_error, proxy.final_error = max_error, final_error
+        proxy.started_at = started_at
         proxy.done.set()
 
     def _abort_open_goals(self, why: str) -> None:

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from driver_helpers import PICK, PLACE, adept_from_home, make_controller
 
 from par4_driver.control.controller import GoalStatus, Mode
-from par4_driver.control.execution import GoalRejected, ResultCode, plan_from_points
+from par4_driver.control.execution import (
+    GoalRejected,
+    ResultCode,
+    SplicedTrajectory,
+    plan_from_points,
+)
 from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 DT = 1e-3
@@ -194,6 +201,33 @@ def test_queued_goals_run_back_to_back(dyn) -> None:
     np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
 
 
+@pytest.mark.parametrize("offset", [0.0, 0.37e-3, 4.2e-3])
+def test_a_hand_over_follows_the_plan_without_a_splice_check(dyn, offset, monkeypatch) -> None:
+    """A queued goal that continues the running one takes over with no correction and no
+    re-check (the blend check cost 2–6 ms of a 1 ms period: an overrun at every back-to-back
+    cycle), whether the period falls on the junction, just after it, or a late period after
+    it (then the queued goal's schedule slips to that period: no jump)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
+    t = run(ctl, t, start + go.duration - 2 * DT, log)
+    calls: list = []
+    monkeypatch.setattr(ctl.checker, "check_samples", lambda *a, **k: calls.append(a))
+    t = start + go.duration + offset  # the first period at or after the junction
+    ctl.step(t)
+    assert ctl.goal is g2
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert calls == []
+    assert isinstance(ctl.motion, SplicedTrajectory)
+    assert ctl.motion.delta is None
+    # beyond one period late the queued goal's schedule slips: it starts from its first point
+    want = plan_of(ctl, back.samples, 0.0).sample(offset if offset <= DT else 0.0)
+    for got, exp in zip(ctl.desired, want[:3], strict=True):
+        np.testing.assert_allclose(got, exp, atol=1e-12)
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+
+
 def test_a_stop_repeated_every_period_still_stops(dyn) -> None:
     """A watchdog that fires every period must not restart (and so freeze) the stop."""
     ctl, _ = make(dyn)
@@ -227,3 +261,268 @@ def test_a_queued_goal_due_just_before_the_end_waits_for_it(dyn, early) -> None:
     q = np.array([e[1] for e in log])
     qd = np.array([e[2] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_late_goal_that_starts_where_the_robot_holds_slips_instead_of_jumping(dyn) -> None:
+    """The bench's rejected cycles: the next goal of a back-to-back chain reached the driver a
+    few ms after its stamped start, with the robot at rest where that goal begins; sampling
+    it at its late time skipped its beginning (a jump: DISCONTINUOUS_START). It starts late
+    from its first point instead (the schedule slips), and a late goal that begins elsewhere is
+    still refused."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    t = run(ctl, t, start + go.duration + 0.01, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    late = start + go.duration  # stamped at g1's end, arriving 10 ms after it
+    g2 = ctl.submit(plan_of(ctl, back.samples, late), t)
+    assert g2.plan.start == pytest.approx(t)  # slipped to its arrival
+    n0 = len(log)
+    t = run(ctl, t, t + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05  # no jump
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+    # late and not where the robot is (it is at PICK now): refused, as before
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(plan_of(ctl, back.samples, t - 0.01), t)
+    assert err.value.code is ResultCode.DISCONTINUOUS_START
+
+
+@pytest.mark.parametrize("early", [0.03, 0.08])
+def test_a_goal_that_continues_the_running_one_but_is_stamped_early_follows_it(dyn, early) -> None:
+    """Under load the bench's chain fell behind the robot's slipped schedule: the next cycle,
+    which begins where the running one ends, arrived stamped before that end (more than
+    queue_slip) and was spliced into the motion at its stamp (LIMIT_VIOLATED,
+    DISCONTINUOUS_START). It follows on at the running trajectory's end instead."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    assert early > ctl.params.queue_slip
+    t = run(ctl, t, start + go.duration - early - 0.01, log)  # it arrives while g1 runs
+    g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration - early), t)
+    assert g2.plan.start == pytest.approx(start + go.duration)
+    n0 = len(log)
+    t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    q = np.array([e[1] for e in log[n0 - 1 :]])
+    qd = np.array([e[2] for e in log[n0 - 1 :]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+    np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
+
+
+def test_a_late_period_does_not_hurt_the_servo_following_error(dyn) -> None:
+    """This machine's vCPUs are preempted for milliseconds: a period 6 ms late must not make
+    the servo's following error jump (the drive extrapolating the last set-point did: 0.8 deg
+    on the Adept cycle); the command carries the motion, which the drive follows meanwhile."""
+    import math
+
+    from par4_planner.tools.demo import concatenate
+
+    def max_error(late: float) -> float:
+        ctl, _ = make(dyn, "servo")
+        a, _ = adept_from_home(dyn)
+        ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+        t = run(ctl, 0.0, a.duration + 0.2, [])
+        go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+        back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+        cycle = concatenate(go.samples, back.samples)
+        start = t + 0.01
+        ctl.submit(plan_of(ctl, cycle, start), t)
+        ctl.max_following_error = 0.0
+        for t_late in np.linspace(start + 0.02, start + cycle.t[-1] - 0.02, 5):
+            while t < t_late:
+                t += DT
+                ctl.step(t)
+            t += late  # this period comes late
+            ctl.step(t)
+        run(ctl, t, start + cycle.t[-1], [])
+        return math.degrees(ctl.max_following_error)
+
+    on_time, late = max_error(0.0), max_error(0.006)
+    assert on_time < 0.1
+    assert late <= 1.5 * on_time, (on_time, late)
+
+
+def _chain(ctl, go, back, start: float, n: int, t: float) -> tuple[list, list[float]]:
+    """Submit ``n`` alternating go/back goals stamped back to back from ``start`` at time t."""
+    goals, starts = [], []
+    s = start
+    for k in range(n):
+        move = go if k % 2 == 0 else back
+        goals.append(ctl.submit(plan_of(ctl, move.samples, s), t))
+        starts.append(s)
+        s += move.duration
+    return goals, starts
+
+
+def test_a_chain_of_queued_goals_runs_back_to_back(dyn) -> None:
+    """A client that sends a chain ahead (4 goals while the first runs): each starts at its stamp,
+    every one succeeds, and the set-point never jumps."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 5, t)
+    assert ctl.goal is goals[0]
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, starts[-1] + back.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 5, [g.message for g in goals]
+    assert [g.plan.start for g in goals] == pytest.approx(starts)
+    assert [g.started_at for g in goals] == pytest.approx(starts)  # the result's actual_start
+    q = np.array([e[1] for e in log])
+    qd = np.array([e[2] for e in log])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_full_queue_refuses_the_new_goal_and_keeps_the_queued_ones(dyn) -> None:
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    ctl.set_params(replace(ctl.params, queue_depth=2))
+    goals, starts = _chain(ctl, go, back, start, 3, t)  # one running, two queued
+    end = starts[-1] + go.duration
+    with pytest.raises(GoalRejected, match="queue is full") as err:
+        ctl.submit(plan_of(ctl, back.samples, end), t)
+    assert err.value.code is ResultCode.INVALID_GOAL
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, end + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+
+
+def test_a_queued_goal_replaces_those_at_or_after_its_start_and_cancel_removes_one(dyn) -> None:
+    ctl, go, back, _log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
+    newer = ctl.submit(plan_of(ctl, go.samples, starts[2]), t)  # a new plan for goal 2's time
+    assert goals[2].status is GoalStatus.PREEMPTED
+    assert goals[3].status is GoalStatus.PREEMPTED
+    assert ctl.queue == [goals[1], newer]
+    ctl.cancel(goals[1], t)
+    assert goals[1].status is GoalStatus.CANCELED
+    assert ctl.queue == [newer]
+
+
+def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
+    """A period 30 ms late (more than queue_slip) at a queued goal's start: that goal slips to
+    it, and the goals queued after it, which continue it, slip too instead of preempting it."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    t = run(ctl, t, starts[1] - DT, log)
+    t = starts[1] + 0.03  # the late period
+    ctl.step(t)
+    assert ctl.goal is goals[1]
+    assert goals[1].plan.start == pytest.approx(t)
+    assert goals[1].started_at == pytest.approx(t)  # reported as the actual start
+    assert goals[2].plan.start == pytest.approx(t + back.duration)
+    t = run(ctl, t, goals[2].plan.start + go.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+
+
+def test_a_watchdog_stop_after_a_stall_starts_from_the_motion_now(dyn) -> None:
+    """The loop's watchdog stops the robot before the step of a late period. The motion (and
+    the drive following it) went on during the stall: the stop must start from the motion's
+    state now, not from the last period's set-point (under load, a 37 ms stall at speed made
+    the stop start 0.23 rad behind the robot: following-error fault)."""
+    ctl, _ = make(dyn, "servo")
+    a, _ = adept_from_home(dyn)
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, 0.4 * a.duration, [])
+    assert np.abs(ctl.desired[1]).max() > 3.0  # at speed
+    t += 0.037  # the stall
+    want = ctl.motion.sample(t)
+    ctl.stop(t, "watchdog: control loop missed its deadline")
+    for got, exp in zip(ctl.desired, want[:3], strict=True):
+        np.testing.assert_allclose(got, exp, atol=1e-12)
+    ctl.max_following_error = 0.0
+    t = run(ctl, t, t + 0.3, [])
+    assert ctl.mode is Mode.IDLE, ctl.reason
+    assert ctl.max_following_error < 0.02
+
+
+def test_a_chain_continues_when_the_driver_schedule_slipped_behind_the_stamps(dyn) -> None:
+    """The robot's schedule slipped 0.3 s (a late period at a hand-over) while the client keeps
+    stamping its chain on its own clock: the next goal's stamp now falls before the last queued
+    goal's (slipped) start. It continues that goal (stamps increase), it does not replace it."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)  # running + 2 queued
+    t = run(ctl, t, starts[1] - DT, log)
+    t = starts[1] + 0.3  # the late period: goals 1 and 2 slip by 0.3 s (the drive holds)
+    ctl.step(t)
+    assert goals[2].plan.start == pytest.approx(starts[2] + 0.3)
+    nxt = ctl.submit(plan_of(ctl, back.samples, starts[2] + go.duration), t)  # client's slot
+    assert nxt.plan.start == pytest.approx(goals[2].plan.start + go.duration)
+    assert ctl.queue == [goals[2], nxt]
+    t = run(ctl, t, nxt.plan.start + back.duration + 0.05, log)
+    assert [g.status for g in [*goals, nxt]] == [GoalStatus.SUCCEEDED] * 4, [
+        g.message for g in [*goals, nxt]
+    ]
+
+
+def test_a_cycle_stamped_early_follows_the_running_cycle_instead_of_preempting_it(dyn) -> None:
+    """Cycles begin where they end (at PICK). The next one, stamped on a client clock that ran
+    ahead of the robot's slipped schedule, lands while the running cycle is still at PICK: the
+    robot is at its first point then, yet it must follow on at the end, not preempt the cycle
+    (31 of 90 bench cycles were PREEMPTED)."""
+    from par4_planner.tools.demo import concatenate
+
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    cycle = concatenate(go.samples, back.samples)
+    g1 = ctl.submit(plan_of(ctl, cycle, start), t)
+    t = run(ctl, t, start + 0.002, log)
+    g2 = ctl.submit(plan_of(ctl, cycle, start + 0.004), t)  # at PICK still, at its stamp
+    assert g2.plan.start == pytest.approx(start + cycle.t[-1])
+    t = run(ctl, t, g2.plan.start + cycle.t[-1] + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+
+
+def test_a_robot_idle_in_a_gap_of_the_chain_queues_later_goals_behind_the_waiting_one(dyn):
+    """A client that fell behind leaves a gap: the running goal ends with the next one still
+    waiting for its start, and the robot is idle. A goal arriving then, stamped after the waiting
+    one, must queue behind it, not start at once (the waiting one preempted it when it fell due:
+    every chain break under load in the bench)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g0 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    s1 = start + go.duration + 0.2  # a gap of 0.2 s
+    g1 = ctl.submit(plan_of(ctl, back.samples, s1), t)
+    t = run(ctl, t, start + go.duration + 0.1, log)  # g0 done, g1 waiting, robot idle
+    assert g0.status is GoalStatus.SUCCEEDED, g0.message
+    assert ctl.mode is Mode.IDLE
+    g2 = ctl.submit(plan_of(ctl, go.samples, s1 + back.duration), t)
+    assert ctl.queue == [g1, g2]
+    t = run(ctl, t, s1 + back.duration + go.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_chain_survives_a_slow_client_and_late_periods(dyn, seed) -> None:
+    """15 s of back-to-back cycles with a client like the bench's (3 goals ahead, each stamped
+    when sent: its slot in the chain or, when behind, now + twice the longest acceptance), whose
+    goals take up to 0.45 s to reach the driver and whose results up to 0.3 s to be read, and
+    1 % of periods 2–15 ms late: no goal fails (this simulation broke the chain ~30 times in 30 s
+    before goals were queued behind waiting ones, by stamp)."""
+    from par4_planner.tools.demo import concatenate
+
+    rng = np.random.default_rng(seed)
+    ctl, go, back, _, t, _ = _at_pick(dyn)
+    cycle = concatenate(go.samples, back.samples)
+    slot, accept, inflight, goals = t + 0.3, 0.05, [], []
+    busy_until, arriving = t, None
+    end = t + 15.0
+    while t < end:
+        t += DT if rng.random() > 0.01 else rng.uniform(2e-3, 15e-3)
+        ctl.step(t)
+        if t < busy_until:
+            continue
+        if arriving is not None:  # the goal reaches the driver now
+            stamp, t_send = arriving
+            arriving = None
+            g = ctl.submit(plan_of(ctl, cycle, stamp), t)
+            goals.append(g)
+            inflight.append(g)
+            accept, slot = max(accept, t - t_send), stamp + cycle.t[-1]
+        elif len(inflight) <= 3:
+            delay = rng.uniform(0.0, 0.45) if rng.random() < 0.3 else rng.uniform(0.0, 0.02)
+            arriving, busy_until = (max(slot, t + 2 * accept), t), t + delay
+        elif inflight[0].done.is_set():
+            inflight.pop(0)
+            busy_until = t + (rng.uniform(0.0, 0.3) if rng.random() < 0.2 else 0.0)
+    done = [g for g in goals if g.done.is_set()]
+    assert len(done) > 40
+    assert [g.message for g in done if g.code is not ResultCode.SUCCESSFUL] == []

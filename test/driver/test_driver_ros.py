@@ -172,8 +172,13 @@ def test_adept_cycle_through_action(driver, dyn, fidelity) -> None:
     t0 = client.node.get_clock().now().nanoseconds * 1e-9
     res = client.result(client.send(trajectory_msg(a.samples)))
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    t_send = client.node.get_clock().now().nanoseconds * 1e-9
     res = client.result(client.send(trajectory_msg(b.samples)))
+    t_done = client.node.get_clock().now().nanoseconds * 1e-9
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    # no stamp: it started when the driver took it (ROS time), between sending and the result
+    started = res.actual_start.sec + res.actual_start.nanosec * 1e-9
+    assert t_send < started < t_done - b.duration + 0.01
     assert len(client.feedback) >= 2  # 50 Hz feedback during a 0.12 s move
     fb = client.feedback[-1]
     assert list(fb.joint_names) == JOINTS

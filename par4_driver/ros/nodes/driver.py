@@ -79,7 +79,13 @@ CONTROLLER_FIELDS = tuple(
     if f not in ("period", "outputs", "joint_names")
 )
 
-__all__ = ["DriverNode", "main"]
+__all__ = ["EXECUTOR_THREADS", "DriverNode", "main"]
+
+#: threads of the node's executor. Each goal in flight (the running one and every queued one)
+#: holds one in its execute callback until it ends; the others answer goal requests, services,
+#: parameters and timers. With 3 threads and a chain of 4 goals, goal requests waited for a
+#: goal to end and arrived late (OLD_HEADER_TIMESTAMP): queue_depth is capped at this − 3.
+EXECUTOR_THREADS = 8
 
 
 class DriverNode(LifecycleNode):
@@ -103,7 +109,8 @@ class DriverNode(LifecycleNode):
             "max_duration": GoalBounds().max_duration,
         }
         for f in CONTROLLER_FIELDS:
-            defaults[f] = float(getattr(ControllerParams(), f))
+            v = getattr(ControllerParams(), f)
+            defaults[f] = v if isinstance(v, int) else float(v)
         for name, value in defaults.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)
@@ -157,6 +164,11 @@ class DriverNode(LifecycleNode):
         if not 1 <= values["max_overruns_per_s"] <= rate:
             raise Par4Error(
                 f"max_overruns_per_s {values['max_overruns_per_s']}: must be in [1, update_rate]"
+            )
+        if values["queue_depth"] > EXECUTOR_THREADS - 3:
+            raise Par4Error(
+                f"queue_depth {values['queue_depth']}: at most {EXECUTOR_THREADS - 3} (each "
+                "goal in flight holds one of the node's executor threads until it ends)"
             )
         if not 0 <= values["realtime_priority"] <= 99:
             raise Par4Error(f"realtime_priority {values['realtime_priority']}: must be in [0, 99]")
@@ -467,6 +479,9 @@ class DriverNode(LifecycleNode):
         result.error_code, result.error_string = int(goal.code), goal.message
         result.max_following_error = [float(v) for v in goal.max_error]
         result.final_error = [float(v) for v in goal.final_error]
+        if goal.started_at is not None:
+            ns = round((goal.started_at + self._ros_minus_monotonic()) * 1e9)
+            result.actual_start.sec, result.actual_start.nanosec = divmod(ns, 10**9)
         self._finish(handle, goal)
         return result
 
@@ -606,7 +621,7 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver driver``."""
     rclpy.init(args=args)
     node = DriverNode()
-    executor = MultiThreadedExecutor(num_threads=3)
+    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
     executor.add_node(node)
     try:
         executor.spin()
