@@ -361,6 +361,7 @@ def test_a_chain_of_queued_goals_runs_back_to_back(dyn) -> None:
     t = run(ctl, t, starts[-1] + back.duration + 0.05, log)
     assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 5, [g.message for g in goals]
     assert [g.plan.start for g in goals] == pytest.approx(starts)
+    assert [g.started_at for g in goals] == pytest.approx(starts)  # the result's actual_start
     q = np.array([e[1] for e in log])
     qd = np.array([e[2] for e in log])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
@@ -401,6 +402,7 @@ def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
     ctl.step(t)
     assert ctl.goal is goals[1]
     assert goals[1].plan.start == pytest.approx(t)
+    assert goals[1].started_at == pytest.approx(t)  # reported as the actual start
     assert goals[2].plan.start == pytest.approx(t + back.duration)
     t = run(ctl, t, goals[2].plan.start + go.duration + 0.05, log)
     assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]

@@ -172,13 +172,13 @@ def test_adept_cycle_through_action(driver, dyn, fidelity) -> None:
     t0 = client.node.get_clock().now().nanoseconds * 1e-9
     res = client.result(client.send(trajectory_msg(a.samples)))
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
-    msg = trajectory_msg(b.samples, start_delay=0.2, node=client.node)
-    res = client.result(client.send(msg))
+    t_send = client.node.get_clock().now().nanoseconds * 1e-9
+    res = client.result(client.send(trajectory_msg(b.samples)))
+    t_done = client.node.get_clock().now().nanoseconds * 1e-9
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
-    # on schedule: it started at its stamp (ROS time; monotonic ↔ ROS mapping within 0.1 ms)
+    # no stamp: it started when the driver took it (ROS time), between sending and the result
     started = res.actual_start.sec + res.actual_start.nanosec * 1e-9
-    stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-    assert started == pytest.approx(stamp, abs=1e-4)
+    assert t_send < started < t_done - b.duration + 0.01
     assert len(client.feedback) >= 2  # 50 Hz feedback during a 0.12 s move
     fb = client.feedback[-1]
     assert list(fb.joint_names) == JOINTS
