@@ -46,9 +46,7 @@ par4_driver:
     # joint_states_rate, outputs, realtime_priority, max_period, max_overruns_per_s, home_pose.
     # joint_names[i] is the ROS name of chain i + 1 everywhere (goals, joint_states, feedback);
     # give par4_state the same list.
-par4_state:                          # parameters are read once at start-up: this node offers no
-                                     # parameter services (ros2 param cannot list or set them; each
-                                     # service cost CPU at every one of its 250 wake-ups a second)
+par4_state:
   ros__parameters:
     robot_config: ""
     joint_names: [joint_1, joint_2, joint_3, joint_4]

@@ -310,6 +310,10 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     start = client.node.get_clock().now().nanoseconds * 1e-9 + 0.5
     handle = client.send(trajectory_msg(b.samples, start_delay=0.5, node=client.node))
     t_stop = start + b.samples.t[k_peak] - 0.004  # the service call takes a few ms
+    # sleep to just before the instant, then poll briefly: polling at 0.2 ms for half a second
+    # starved this process's executor threads (no joint state received for 0.5 s: flaky)
+    now = client.node.get_clock().now().nanoseconds * 1e-9
+    time.sleep(max(t_stop - now - 0.003, 0.0))
     wait_until(
         lambda: client.node.get_clock().now().nanoseconds * 1e-9 >= t_stop,
         5,

@@ -106,5 +106,15 @@ def test_state_node_fed_random_jumps_publishes_only_correct_poses(
     # best effort: a busy machine drops some joint states, but most jumps must have been solved
     assert len(received) >= 0.2 * len(truth), (len(received), len(truth))
     assert len(after_jump & set(received)) >= 10, (len(received), len(truth))
-    assert "no pose for joints [-1.5, 1.5, -1.5, 1.5]" in proc.output
+    # best effort drops bursts of joint states: the impossible ones may all have been lost;
+    # send one until its rejection shows (the node keeps running and says why)
+    bad = JointState(name=JOINTS, position=[-1.5, 1.5, -1.5, 1.5])
+    with spinning(node):
+        wait_until(
+            lambda: (pub.publish(bad), "no pose for joints [-1.5, 1.5, -1.5, 1.5]" in proc.output)[
+                1
+            ],
+            10,
+            "the rejection of impossible joints",
+        )
     assert proc.proc.poll() is None  # still running

@@ -22,10 +22,8 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -47,15 +45,7 @@ class StateNode(Node):
     """Thin adapter: joint states in, TCP pose, markers and diagnostics out."""
 
     def __init__(self) -> None:
-        # Parameters are read once, at start-up (``--ros-args -p`` or a params file): no
-        # parameter or type-description services. Each service is one more entity in the wait set
-        # the executor rebuilds at every wake-up (250 per second), which was most of this node's
-        # CPU (16 % of a core; 9 % without them and the QoS event handlers below).
-        super().__init__(
-            "par4_state",
-            start_parameter_services=False,
-            parameter_overrides=[Parameter("start_type_description_service", value=False)],
-        )
+        super().__init__("par4_state")
         self.declare_parameter("robot_config", "")
         self.declare_parameter("joint_names", list(JOINT_NAMES))
         self.declare_parameter("frame_id", "par4_base")
@@ -76,33 +66,18 @@ class StateNode(Node):
         self.last_iterations = 0
         self.last_residual = 0.0
         self.rejected = 0
-        self._pose_msg = PoseStamped()  # filled in and published for every joint state
         self.cold_solves = 0
         limit = float(self.get_parameter("seed_speed_limit").value)
         if not math.isfinite(limit) or limit < 0:
             raise ValueError(f"seed_speed_limit = {limit}: need a finite value >= 0 [rad/s]")
         self.seed_speed_limit = limit or 1.5 * self.config.joint_limits.velocity_max
-        # No QoS event handlers (incompatible QoS / type warnings): each one is one more entity
-        # the executor adds to its wait set at every wake-up, 250 times a second here.
-        quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
-        quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
-        self.pub_pose = self.create_publisher(
-            PoseStamped, "tcp_pose", 10, event_callbacks=quiet_pub
-        )
-        self.pub_markers = self.create_publisher(
-            MarkerArray, "robot_markers", 10, event_callbacks=quiet_pub
-        )
-        self.pub_diag = self.create_publisher(
-            DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet_pub
-        )
+        self.pub_pose = self.create_publisher(PoseStamped, "tcp_pose", 10)
+        self.pub_markers = self.create_publisher(MarkerArray, "robot_markers", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # best effort: matches reliable and best-effort publishers, and never makes the driver
         # wait for acknowledgements (the newest joint state is the one that matters)
         self.create_subscription(
-            JointState,
-            "joint_states",
-            self._on_joints,
-            qos_profile_sensor_data,
-            event_callbacks=quiet_sub,
+            JointState, "joint_states", self._on_joints, qos_profile_sensor_data
         )
         self.create_timer(1.0 / self.get_parameter("marker_rate").value, self._publish_markers)
         self.create_timer(1.0 / self.get_parameter("diagnostics_rate").value, self._publish_diag)
@@ -156,13 +131,11 @@ class StateNode(Node):
         self.pose, self.q, self.t_last = res.pose, q, t
         self.last_iterations, self.last_residual = res.iterations, res.residual
         yaw = float(self.kin.tool_yaw(res.pose[3]))
-        self.pub_pose.publish(
-            pose_stamped(msg.header.stamp, self.frame, res.pose, yaw, out=self._pose_msg)
-        )
+        self.pub_pose.publish(pose_stamped(msg.header.stamp, self.frame, res.pose, yaw))
 
     def _publish_markers(self) -> None:
-        if self.pose is None or self.pub_markers.get_subscription_count() == 0:
-            return  # nobody looks: building the MarkerArray is most of this timer's cost
+        if self.pose is None:
+            return
         X, q = self.pose, self.q
         A = self.kin.arm_points(q)
         B = self.kin.plate_points(X)
