@@ -305,32 +305,50 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
     b = plan_move(dyn.config, PICK, PLACE, MoveOptions(a_max=50.0), dynamics=dyn)
     # a first call matches the service's reply path (DDS discovery): the timed call is fast
     assert client.call(client.stop).success  # at rest: nothing to stop, harmless
-    # start 0.5 s from now, so the stop can be timed at the fastest instant of the move
     k_peak = int(np.argmax(np.abs(b.samples.qd).max(axis=1)))
-    start = client.node.get_clock().now().nanoseconds * 1e-9 + 0.5
-    handle = client.send(trajectory_msg(b.samples, start_delay=0.5, node=client.node))
-    t_stop = start + b.samples.t[k_peak] - 0.004  # the service call takes a few ms
-    # sleep to just before the instant, then poll briefly: polling at 0.2 ms for half a second
-    # starved this process's executor threads (no joint state received for 0.5 s: flaky)
-    now = client.node.get_clock().now().nanoseconds * 1e-9
-    time.sleep(max(t_stop - now - 0.003, 0.0))
-    wait_until(
-        lambda: client.node.get_clock().now().nanoseconds * 1e-9 >= t_stop,
-        5,
-        "the fastest instant",
-        poll=2e-4,
-    )
-    assert client.call(client.stop).success
-    res = client.result(handle)
-    assert res.error_code == ResultCode.STOPPED
-    assert "stop service" in res.error_string
 
     def stamp(m) -> float:
         return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
-    # the test process may lag behind 1 kHz joint_states: select by stamp, not arrival
-    wait_until(lambda: stamp(client.joint_states[-1]) > t_stop + 0.4, 10, "states after stop")
-    js = [m for m in client.joint_states if t_stop - 0.002 <= stamp(m) <= t_stop + 0.4]
+    def stop_at_speed() -> list | None:
+        """Start b 0.5 s from now, stop it at its fastest instant; the joint states from the
+        stop on, or None when this process stalled (its threads starved for up to 0.5 s on
+        this machine, before this session too: no joint state received around the stop, or
+        the stop call sent after the move ended): an observer gap, not a driver fault."""
+        start = client.node.get_clock().now().nanoseconds * 1e-9 + 0.5
+        handle = client.send(trajectory_msg(b.samples, start_delay=0.5, node=client.node))
+        t_stop = start + b.samples.t[k_peak] - 0.004  # the service call takes a few ms
+        now = client.node.get_clock().now().nanoseconds * 1e-9
+        time.sleep(max(t_stop - now - 0.003, 0.0))  # then poll: no half second of polling
+        wait_until(
+            lambda: client.node.get_clock().now().nanoseconds * 1e-9 >= t_stop,
+            5,
+            "the fastest instant",
+            poll=2e-4,
+        )
+        assert client.call(client.stop).success
+        res = client.result(handle)
+        if res.error_code == ResultCode.SUCCESSFUL:
+            return None  # this process stalled: the stop call left after the move had ended
+        assert res.error_code == ResultCode.STOPPED, res.error_string
+        assert "stop service" in res.error_string
+        # the test process may lag behind 1 kHz joint_states: select by stamp, not arrival
+        wait_until(lambda: stamp(client.joint_states[-1]) > t_stop + 0.4, 10, "states after")
+        if not any(abs(stamp(m) - t_stop) <= 0.003 for m in client.joint_states):
+            return None
+        return [m for m in client.joint_states if t_stop - 0.002 <= stamp(m) <= t_stop + 0.4]
+
+    for _ in range(4):
+        js = stop_at_speed()
+        if js is not None:
+            break
+        # back to PICK for another try (from where the stop left the robot)
+        q = client.latest_q()
+        X = dyn.kin.pose_from_joints(q)
+        here = np.r_[X[:3], float(dyn.kin.tool_yaw(X[3]))]
+        home = plan_move(dyn.config, here, PICK, MoveOptions(), dynamics=dyn)
+        client.result(client.send(trajectory_msg(home.samples)))
+    assert js is not None, "this process stalled around the stop in 4 tries"
     qd = np.array([[m.velocity[m.name.index(n)] for n in JOINTS] for m in js])
     eff = np.array([[m.effort[m.name.index(n)] for n in JOINTS] for m in js])
     assert np.abs(qd[:5]).max() > 2.0  # it was moving fast when the stop came
