@@ -246,7 +246,9 @@ def test_a_long_goal_does_not_stall_the_loop(driver, dyn):
     validates it before it answers: seconds on a loaded 2-core machine)."""
     client = driver(
         hardware={"fidelity": "ideal"},
-        driver_params={"max_period": 0.02, "joint_states_rate": 1000.0},
+        # this machine's own floor has single periods of 25-40 ms (bench_driver's bare loop):
+        # the watchdog is set above it, and the loop's command handling is what is checked
+        driver_params={"max_period": 0.1, "joint_states_rate": 1000.0},
         with_state=False,
     )
     q0 = client.latest_q()
@@ -272,17 +274,22 @@ def test_a_long_goal_does_not_stall_the_loop(driver, dyn):
     assert r.error_code == ResultCode.SUCCESSFUL, r.error_string
     n = len(diags)
     wait_until(lambda: len(diags) >= n + 2, 5, "two more diagnostics")
-    # the loop's longest period over its 2 s window, from every diagnostics message (1 Hz)
-    worst = max(
-        float(kv.value)
-        for d in diags
-        for st in d.status
-        if st.name == "par4_driver: control loop"
-        for kv in st.values
-        if kv.key == "period_max_ms"
-    )
-    print(f"50k-point goal: longest loop period {worst:.2f} ms")
-    assert worst < 20.0  # below max_period: the hand-over did not stall the loop
+
+    def loop_stat(key: str) -> float:
+        return max(
+            float(kv.value)
+            for d in diags
+            for st in d.status
+            if st.name == "par4_driver: control loop"
+            for kv in st.values
+            if kv.key == key
+        )
+
+    worst, handling = loop_stat("period_max_ms"), loop_stat("command_max_ms")
+    print(f"50k-point goal: longest loop period {worst:.2f} ms, command handling {handling:.2f}")
+    # the defect: the loop waited in recv for the rest of a plan part (27 ms periods). The
+    # longest command handling of one period is the loop's own work, not the machine's stalls
+    assert handling < 5.0
     assert client.process.proc.poll() is None
     assert "missed its deadline" not in client.process.output
 
