@@ -360,14 +360,17 @@ class Controller:
             )
         self.queue = [*keep, goal]
 
+    def _begins_at(self, plan: JointTrajectoryPlan, q: F64) -> bool:
+        """Whether ``plan``'s first point is at joints ``q`` (within ``start_tolerance``)."""
+        return float(np.abs(plan.q[0] - q).max()) <= self.params.start_tolerance
+
     def _slip_queue(self, first: JointTrajectoryPlan) -> None:
         """After ``first`` slipped, the queued goals that continue it (each beginning where the
         one before ends, stamped before that end now) slip with it: the chain stays a chain."""
         end, last_q = first.start + first.duration, first.q[-1]
-        tol = self.params.start_tolerance
         for g in self.queue:
             p = g.plan
-            if p.start >= end or np.abs(p.q[0] - last_q).max() > tol:
+            if p.start >= end or not self._begins_at(p, last_q):
                 break
             p.start = end
             end, last_q = p.start + p.duration, p.q[-1]
@@ -388,12 +391,11 @@ class Controller:
         or after it are replaced (``_enqueue``).
         """
         plan = goal.plan
-        tol = self.params.start_tolerance
         earlier = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
         if earlier:  # it continues the last of them, which has not started yet
             last = earlier[-1].plan
             end = last.start + last.duration
-            if plan.start < end and np.abs(plan.q[0] - last.q[-1]).max() <= tol:
+            if plan.start < end and self._begins_at(plan, last.q[-1]):
                 plan.start = end
             return
         m = self.motion
@@ -403,7 +405,7 @@ class Controller:
         running = self.goal
         if (
             plan.start < end
-            and np.abs(plan.q[0] - m.plan.q[-1]).max() <= tol
+            and self._begins_at(plan, m.plan.q[-1])
             and (running is None or goal.stamp > running.stamp + 1e-9)
         ):
             plan.start = end
@@ -423,12 +425,7 @@ class Controller:
             isinstance(m, SplicedTrajectory)
             and now >= m.plan.start + m.plan.duration - 2 * self.params.period
         )
-        if (
-            not moving
-            and not plan.start_now
-            and plan.start < now
-            and np.abs(plan.q[0] - q).max() <= self.params.start_tolerance
-        ):
+        if not moving and not plan.start_now and plan.start < now and self._begins_at(plan, q):
             # A goal that arrives after its stamped start (a client or a machine that was
             # busy) and begins where the robot holds starts now from its first point: the
             # schedule slips, as for a late loop period. Sampling it at its late time instead

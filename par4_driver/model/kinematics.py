@@ -506,8 +506,9 @@ class Kinematics:
                     "encoder fault, a wrapped or unreferenced encoder, or wrong offsets?"
                 )
 
-    def _wrap(self, theta: float) -> float:
-        """θ wrapped into (θ_c − π, θ_c + π] around the workspace centre θ_c [rad]."""
+    def _wrap(self, theta: F64 | float) -> F64 | float:
+        """θ [rad] (scalar or array) wrapped into (θ_c − π, θ_c + π] around the workspace
+        centre θ_c. Python's % and ``np.mod`` both take the divisor's sign: one formula."""
         c = self._theta_centre
         return c - ((c - theta + math.pi) % (2.0 * math.pi) - math.pi)
 
@@ -678,9 +679,9 @@ class Kinematics:
             if idx.size == 0:
                 return
             start = np.array(start, dtype=float, copy=True)
-            start[:, 3] = c - np.mod(c - start[:, 3] + np.pi, 2 * np.pi) + np.pi
+            start[:, 3] = self._wrap(start[:, 3])
             Xs, good = self._newton_batch(qb[idx], start)
-            Xs[:, 3] = c - (np.mod(c - Xs[:, 3] + np.pi, 2 * np.pi) - np.pi)
+            Xs[:, 3] = self._wrap(Xs[:, 3])
             good &= (Xs[:, 3] >= lo - 1e-9) & (Xs[:, 3] <= hi + 1e-9)
             X[idx[good]] = Xs[good]
             ok[idx[good]] = True

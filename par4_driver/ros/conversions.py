@@ -48,21 +48,13 @@ def yaw_quaternion(yaw: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
-def pose_stamped(
-    stamp: Time, frame: str, X: np.ndarray, tool_yaw: float, out: PoseStamped | None = None
-) -> PoseStamped:
-    """TCP pose: position of D [m] and the tool yaw as a quaternion, in ``frame``.
-
-    With ``out`` that message is filled in and returned (a publisher at 250 Hz reuses one:
-    building three messages per pose was a tenth of the state node's CPU).
-    """
-    msg = out if out is not None else PoseStamped()
+def pose_stamped(stamp: Time, frame: str, X: np.ndarray, tool_yaw: float) -> PoseStamped:
+    """TCP pose: position of D [m] and the tool yaw as a quaternion, in ``frame``."""
+    msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame
-    p, o = msg.pose.position, msg.pose.orientation
-    p.x, p.y, p.z = float(X[0]), float(X[1]), float(X[2])
-    half = 0.5 * tool_yaw
-    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(half), math.cos(half)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in X[:3])
+    msg.pose.orientation = yaw_quaternion(tool_yaw)
     return msg
 
 
