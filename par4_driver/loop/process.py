@@ -104,10 +104,15 @@ class LoopStats:
         self.work_max = 0.0  # longest work of one period [s]
         self.commands = 0.0  # time handling the node's commands [s], and the longest
         self.command_max = 0.0
+        self.commands_slow = 0  # periods whose command handling took over COMMAND_SLOW
         self.gc_time = 0.0  # time in the garbage collector [s], collections, and the longest
         self.gc_runs = 0
         self.gc_max = 0.0
         self._gc_t0 = 0.0
+
+    #: command handling of one period longer than this [s] is counted as slow: a wait on the
+    #: node, or a host stall that landed in it (this machine: a few a minute above 5 ms)
+    COMMAND_SLOW = 5e-3
 
     def on_gc(self, phase: str, info: dict) -> None:
         """``gc.callbacks`` hook: time every collection."""
@@ -160,6 +165,7 @@ class LoopStats:
             "work_max_ms": self.work_max * 1e3,
             "command_us_per_period": self.commands / max(self.n, 1) * 1e6,
             "command_max_ms": self.command_max * 1e3,
+            "commands_slow": float(self.commands_slow),
             "gc_runs": float(self.gc_runs),
             "gc_us_per_period": self.gc_time / max(self.n, 1) * 1e6,
             "gc_max_ms": self.gc_max * 1e3,
@@ -525,6 +531,7 @@ class _Loop:
             d_cmd = time.monotonic() - t_cmd
             stats.commands += d_cmd
             stats.command_max = max(stats.command_max, d_cmd)
+            stats.commands_slow += d_cmd > stats.COMMAND_SLOW
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events

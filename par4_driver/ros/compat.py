@@ -5,12 +5,61 @@ Each one names the upstream issue; drop it when the pin moves past the fix.
 
 from __future__ import annotations
 
+import signal
 import threading
+from collections.abc import Callable
 
+import rclpy
 from rclpy.action import ActionClient as _RclpyActionClient
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ActionClient"]
+__all__ = ["ActionClient", "run_node"]
+
+
+def run_node(
+    make_node: Callable[[], Node],
+    args: list[str] | None = None,
+    make_executor: Callable[[], Executor] = SingleThreadedExecutor,
+    cleanup: Callable[[Node], None] | None = None,
+) -> None:
+    """Init rclpy, spin the node until SIGINT / SIGTERM, clean up: the entry point of a node.
+
+    A signal that lands while rclpy converts a taken message (pybind11) surfaces as
+    ``RuntimeError: Unable to convert call argument '0' to Python object`` instead of
+    ``KeyboardInterrupt`` and the node exited with status 1 on a clean shutdown under load
+    (seen in CI; ros/joint_state_publisher#117). The signals are recorded here, before
+    ``rclpy.init`` installs its handlers (which chain to these), so an error raised after a
+    shutdown signal ends the node normally and any other error still propagates. SIGTERM
+    shuts down as SIGINT does (cleanup runs: the driver stops its control loop first).
+    """
+    signalled = threading.Event()
+
+    def on_signal(signum: int, frame) -> None:
+        signalled.set()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        if not signalled.is_set():
+            raise
+    finally:
+        if node is not None:
+            if cleanup is not None:
+                cleanup(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 class ActionClient(_RclpyActionClient):

@@ -329,12 +329,14 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
         assert client.call(client.stop).success
         res = client.result(handle)
         if res.error_code == ResultCode.SUCCESSFUL:
-            return None  # this process stalled: the stop call left after the move had ended
+            print("retry: the stop call left after the move had ended")
+            return None  # this process stalled
         assert res.error_code == ResultCode.STOPPED, res.error_string
         assert "stop service" in res.error_string
         # the test process may lag behind 1 kHz joint_states: select by stamp, not arrival
         wait_until(lambda: stamp(client.joint_states[-1]) > t_stop + 0.4, 10, "states after")
         if not any(abs(stamp(m) - t_stop) <= 0.003 for m in client.joint_states):
+            print("retry: no joint state received within 3 ms of the stop")
             return None
         return [m for m in client.joint_states if t_stop - 0.002 <= stamp(m) <= t_stop + 0.4]
 
@@ -342,7 +344,15 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
         js = stop_at_speed()
         if js is not None:
             break
-        # back to PICK for another try (from where the stop left the robot)
+        # back to PICK for another try, from where the robot rests now: this process lags the
+        # joint states (CI: its last one was 0.5 rad behind), so wait for one stamped after now
+        t_ask = now_s(client)
+        wait_until(
+            lambda: stamp(client.joint_states[-1]) > t_ask + 0.02
+            and max(abs(v) for v in client.joint_states[-1].velocity) < 0.01,
+            10,
+            "a fresh joint state at rest",
+        )
         q = client.latest_q()
         X = dyn.kin.pose_from_joints(q)
         here = np.r_[X[:3], float(dyn.kin.tool_yaw(X[3]))]

@@ -286,10 +286,17 @@ def test_a_long_goal_does_not_stall_the_loop(driver, dyn):
         )
 
     worst, handling = loop_stat("period_max_ms"), loop_stat("command_max_ms")
-    print(f"50k-point goal: longest loop period {worst:.2f} ms, command handling {handling:.2f}")
-    # the defect: the loop waited in recv for the rest of a plan part (27 ms periods). The
-    # longest command handling of one period is the loop's own work, not the machine's stalls
-    assert handling < 5.0
+    slow = loop_stat("commands_slow")
+    print(
+        f"50k-point goal (500 parts): longest loop period {worst:.2f} ms, longest command "
+        f"handling {handling:.2f} ms, periods with handling > 5 ms: {slow:.0f}"
+    )
+    # the defect: the loop waited in recv for the rest of a plan part (27 ms periods) whenever
+    # the node was preempted mid-write. Wall time: a host stall that lands in one period's
+    # command handling (CI: 5.2 ms once) is the machine, a wait on the node recurs over the
+    # 500 parts
+    assert slow <= 2
+    assert handling < 50.0
     assert client.process.proc.poll() is None
     assert "missed its deadline" not in client.process.output
 

@@ -22,11 +22,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -47,6 +46,7 @@ from par4_driver.hardware.interface import available_plugins, load_plugin
 from par4_driver.loop.process import GoalProxy, LoopClient, LoopSpec
 from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
 from par4_driver.model.kinematics import Kinematics
+from par4_driver.ros.compat import run_node
 from par4_driver.ros.conversions import (
     duration_to_seconds,
     plan_from_msg,
@@ -619,18 +619,12 @@ class DriverNode(LifecycleNode):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver driver``."""
-    rclpy.init(args=args)
-    node = DriverNode()
-    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node._shutdown_loop()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(
+        DriverNode,
+        args,
+        make_executor=lambda: MultiThreadedExecutor(num_threads=EXECUTOR_THREADS),
+        cleanup=lambda node: node._shutdown_loop(),
+    )
 
 
 if __name__ == "__main__":

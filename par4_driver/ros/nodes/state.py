@@ -19,10 +19,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -33,6 +31,7 @@ from par4_driver.loop.realtime import set_realtime_priority
 from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
 from par4_driver.model.kinematics import Kinematics
 from par4_driver.model.singularity import singularity_margins
+from par4_driver.ros.compat import run_node
 from par4_driver.ros.conversions import pose_stamped, yaw_quaternion
 
 __all__ = ["MAX_EXTRAPOLATION", "StateNode", "main"]
@@ -195,15 +194,7 @@ class StateNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver state``."""
-    rclpy.init(args=args)
-    node = StateNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(StateNode, args)
 
 
 if __name__ == "__main__":
