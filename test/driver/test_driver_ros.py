@@ -348,8 +348,10 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
         # joint states (CI: its last one was 0.5 rad behind), so wait for one stamped after now
         t_ask = now_s(client)
         wait_until(
-            lambda t_ask=t_ask: stamp(client.joint_states[-1]) > t_ask + 0.02
-            and max(abs(v) for v in client.joint_states[-1].velocity) < 0.01,
+            lambda t_ask=t_ask: (
+                stamp(client.joint_states[-1]) > t_ask + 0.02
+                and max(abs(v) for v in client.joint_states[-1].velocity) < 0.01
+            ),
             10,
             "a fresh joint state at rest",
         )
