@@ -16,6 +16,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ConveyorState.msg"
   "msg/PickEvent.msg"
   "msg/TimedOutput.msg"
+  "msg/OutputSwitch.msg"
+  "msg/WorldOutcome.msg"
   "srv/RequestPick.srv"
   "srv/PlanCycle.srv"
   "action/ExecuteTrajectory.action"

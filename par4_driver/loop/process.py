@@ -14,7 +14,8 @@ monotonic times from ``time.monotonic()``, which both processes share):
   ``("err", kind, code, message)``: ``activate``, ``deactivate``, ``enable``, ``reset``,
   ``stop``, ``home``, ``submit``, ``cancel``, ``inject``, ``status``, ``shutdown``;
 - events (loop → node), never waited for: ``("js", stamp_ns, q, q̇, effort)`` at the
-  joint_states rate, ``("out", name, value, time_from_start)`` when a timed output fires,
+  joint_states rate, ``("out", stamp_ns, name, value, time_from_start)`` when a timed output fires
+  (stamp: the wall-clock instant of the switch),
   ``("fb", goal_id, desired, actual, progress)`` every ``feedback_period`` for the active
   goal, ``("done", goal_id, status, code, message, max_error, final_error, started_at)`` once
   per goal,
@@ -539,7 +540,8 @@ class _Loop:
             goal = self.ctl.goal
             for t_mono, name, value in ev[self.n_events :]:
                 start = goal.plan.start if goal is not None else t_mono
-                self.events.put(("out", name, bool(value), max(t_mono - start, 0.0)))
+                stamp = time.time_ns() - round((time.monotonic() - t_mono) * 1e9)
+                self.events.put(("out", stamp, name, bool(value), max(t_mono - start, 0.0)))
             self.n_events = len(ev)
 
     def _feedback(self) -> None:

@@ -16,7 +16,7 @@ from par4_driver.model.dynamics import Dynamics
 from par4_driver.ros.compat import ActionClient
 from par4_driver.ros.conversions import point_msg, seconds_to_duration
 from par4_msgs.action import ExecuteTrajectory
-from par4_msgs.msg import TimedOutput
+from par4_msgs.msg import OutputSwitch, TimedOutput
 from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
 NODES_YAML = REPO / "config" / "nodes.yaml"
@@ -94,11 +94,11 @@ class DriverClient:
         self.home = node.create_client(Trigger, "par4_driver/home")
         self.joint_states: list = []
         self.poses: list = []
-        self.outputs: list[TimedOutput] = []
+        self.outputs: list[OutputSwitch] = []
         self.feedback: list = []
         node.create_subscription(JointState, "joint_states", self.joint_states.append, 100)
         node.create_subscription(PoseStamped, "tcp_pose", self.poses.append, 100)
-        node.create_subscription(TimedOutput, "digital_outputs", self.outputs.append, 10)
+        node.create_subscription(OutputSwitch, "digital_outputs", self.outputs.append, 10)
 
     def wait_ready(self, timeout: float = 30.0, poses: bool = False) -> None:
         """Until the action server is found and the topics flow here (discovery is over)."""

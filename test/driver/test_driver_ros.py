@@ -450,6 +450,11 @@ def test_gripper_outputs_fire_within_one_period(driver, dyn) -> None:
     assert [v for _, v in fired] == [True, False]
     for (t, _), want in zip(fired, (0.02, 0.0555), strict=True):
         assert want <= t <= want + 1e-3 + 2e-4  # within one control period (plus stamping)
+    # each switch is stamped with its instant: the goal's actual start + its time from start
+    start = res.actual_start.sec + res.actual_start.nanosec * 1e-9
+    for o, (t, _) in zip(client.outputs, fired, strict=True):
+        stamp = o.header.stamp.sec + o.header.stamp.nanosec * 1e-9
+        assert abs(stamp - (start + t)) < 1e-3
 
 
 def test_state_node_rejects_nan_and_publishes_dgm(ros_process, ros_node, tmp_path, dyn) -> None:

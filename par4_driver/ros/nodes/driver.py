@@ -4,7 +4,7 @@
 activate it (lifecycle services, or ``auto_start: true``). Interfaces:
 
 - publishes ``joint_states`` (sensor_msgs/JointState, effort = motor torque [N·m]),
-  ``digital_outputs`` (par4_msgs/TimedOutput, each output switch as it happens), ``/diagnostics``;
+  ``digital_outputs`` (par4_msgs/OutputSwitch, each output switch as it happens, stamped), ``/diagnostics``;
 - action ``execute_trajectory`` (par4_msgs/ExecuteTrajectory) and topic ``joint_trajectory``;
 - services ``enable`` (also clears a fault), ``stop`` (controlled Ruckig stop), ``home``
   (std_srvs/Trigger).
@@ -55,7 +55,7 @@ from par4_driver.ros.conversions import (
     time_to_seconds,
 )
 from par4_msgs.action import ExecuteTrajectory
-from par4_msgs.msg import TimedOutput
+from par4_msgs.msg import OutputSwitch
 
 #: parameters read at configure only: changing them while configured is refused with a reason
 AT_CONFIGURE = frozenset(
@@ -256,7 +256,7 @@ class DriverNode(LifecycleNode):
         if hasattr(self, "action"):
             return
         self.pub_js = self.create_publisher(JointState, "joint_states", 200)
-        self.pub_out = self.create_publisher(TimedOutput, "digital_outputs", 10)
+        self.pub_out = self.create_publisher(OutputSwitch, "digital_outputs", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.srv = [
             self.create_service(Trigger, "~/enable", self._on_enable, callback_group=self._group),
@@ -337,10 +337,10 @@ class DriverNode(LifecycleNode):
             msg.position, msg.velocity, msg.effort = q, qd, effort
             self.pub_js.publish(msg)
         elif kind == "out":
-            _, name, value, tfs = item
-            self.pub_out.publish(
-                TimedOutput(name=name, value=value, time_from_start=seconds_to_duration(tfs))
-            )
+            _, stamp_ns, name, value, tfs = item
+            msg = OutputSwitch(name=name, value=value, time_from_start=seconds_to_duration(tfs))
+            msg.header.stamp = Time(nanoseconds=stamp_ns).to_msg()  # when the loop switched it
+            self.pub_out.publish(msg)
         elif kind == "log":
             # one call site per severity: rclpy refuses a call site that changes severity
             log = self.get_logger()
