@@ -4,7 +4,8 @@
 activate it (lifecycle services, or ``auto_start: true``). Interfaces:
 
 - publishes ``joint_states`` (sensor_msgs/JointState, effort = motor torque [N·m]),
-  ``digital_outputs`` (par4_msgs/OutputSwitch, each output switch as it happens, stamped), ``/diagnostics``;
+  ``digital_outputs`` (par4_msgs/OutputSwitch, each output switch as it happens, stamped),
+  ``/diagnostics``;
 - action ``execute_trajectory`` (par4_msgs/ExecuteTrajectory) and topic ``joint_trajectory``;
 - services ``enable`` (also clears a fault), ``stop`` (controlled Ruckig stop), ``home``
   (std_srvs/Trigger).
