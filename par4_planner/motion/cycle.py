@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -31,7 +32,15 @@ from par4_planner.motion.timelaws import SineRampLaw, TimeLaw, adaptive_law_on_p
 from par4_planner.motion.topp import ToppLimits, time_optimal_law, torque_minimal_law
 from par4_planner.motion.trajectory import PathTrajectory, Trajectory, TrajectorySamples
 
-__all__ = ["Law", "MoveOptions", "PathShape", "PlannedMove", "adaptive_law_for", "plan_move"]
+__all__ = [
+    "Law",
+    "MoveOptions",
+    "PathShape",
+    "PlannedMove",
+    "adaptive_law_for",
+    "plan_move",
+    "plan_trajectory",
+]
 
 
 class Law(str, Enum):
@@ -160,8 +169,19 @@ def plan_move(
     *,
     dynamics: Dynamics | None = None,
     payload: Payload | None = None,
+    start_velocity: ArrayLike | None = None,
+    end_velocity: ArrayLike | None = None,
 ) -> PlannedMove:
-    """Plan a pick-and-place move from ``start`` to ``goal`` (x, y, z, tool yaw) at rest.
+    """Plan a pick-and-place move from ``start`` to ``goal`` (x, y, z, tool yaw).
+
+    At rest at both ends, unless ``start_velocity`` / ``end_velocity`` (vx, vy, vz) [m/s] are
+    given: then the path is planned in a frame that drifts from the start velocity to the end
+    velocity (``PathTrajectory``), so the tool leaves or meets a moving belt at its speed,
+    position and velocity matched. The path's end is ``goal`` minus the drift over the move,
+    which depends on the duration: solved by fixed-point iteration until the tool's end point
+    is within ``DRIFT_TOLERANCE`` of ``goal``. The Cartesian acceleration bound of the path law
+    is lowered by the drift's peak acceleration (15/8 |Δv| / T), so the sum stays within
+    ``a_max``. Ruckig moves are rest to rest only.
 
     Raises:
         PlanningError: invalid or unreachable pose, a law that cannot be solved, or (with
@@ -169,9 +189,111 @@ def plan_move(
     """
     t0 = time.perf_counter()
     dyn = dynamics or Dynamics(config)
+    traj = plan_trajectory(
+        config,
+        start,
+        goal,
+        options,
+        dynamics=dyn,
+        payload=payload,
+        start_velocity=start_velocity,
+        end_velocity=end_velocity,
+    )
+    samples = traj.sample(options.period)
+    if options.check_limits:
+        require_within_limits(
+            samples, JointLimitSet.from_config(config, torque=options.torque_limit)
+        )
+    return PlannedMove(Law(options.law), traj, samples, time.perf_counter() - t0)
+
+
+def plan_trajectory(
+    config: RobotConfig,
+    start: ArrayLike,
+    goal: ArrayLike,
+    options: MoveOptions = MoveOptions(),
+    *,
+    dynamics: Dynamics | None = None,
+    payload: Payload | None = None,
+    start_velocity: ArrayLike | None = None,
+    end_velocity: ArrayLike | None = None,
+    duration_hint: float | None = None,
+) -> Trajectory:
+    """``plan_move`` without sampling or limit check: the trajectory alone (for a caller that
+    samples a longer motion made of several moves). ``duration_hint`` [s]: a guess of a
+    drifting move's duration, which saves the first (drift-free) plan of the iteration."""
+    dyn = dynamics or Dynamics(config)
+    v0 = _velocity("start", start_velocity)
+    v1 = _velocity("end", end_velocity)
+    if not (np.any(v0) or np.any(v1)):
+        traj = _plan_trajectory(config, dyn, start, goal, options, payload)
+    else:
+        if Law(options.law) is Law.RUCKIG:
+            raise PlanningError("Ruckig moves are rest to rest: no start/end velocity")
+        goal_arr = np.asarray(goal, dtype=float)
+        end = goal_arr.copy()
+        opts = options
+        T = duration_hint
+        if T is None:
+            T = _plan_trajectory(config, dyn, start, end, opts, payload).duration
+        for _ in range(4):
+            dv = float(np.linalg.norm(v1 - v0))
+            a_drift = 1.875 * dv / max(T, 1e-3)
+            if a_drift >= 0.5 * options.a_max:
+                raise PlanningError(
+                    f"the belt drift needs {a_drift:.1f} m/s² of the {options.a_max:.1f} m/s² "
+                    f"acceleration bound over a {T * 1e3:.1f} ms move: too fast a belt or too "
+                    "short a move"
+                )
+            opts = dataclasses.replace(options, a_max=options.a_max - a_drift)
+            end[:3] = goal_arr[:3] - 0.5 * (v0 + v1) * T
+            traj = _plan_trajectory(config, dyn, start, end, opts, payload, v0, v1)
+            miss = goal_arr[:3] - traj.cartesian([traj.duration]).X[0, :3]
+            if np.linalg.norm(miss) <= DRIFT_TOLERANCE:
+                break
+            T = traj.duration
+        # the duration is not a smooth function of the end point (the law's grid): what the
+        # iteration leaves (< DRIFT_TOLERANCE, or after it the last residual, sub-mm) is
+        # blended in with zero speed and acceleration at both ends, so the end is exact
+        if np.linalg.norm(miss) > 1e-3:
+            raise PlanningError(
+                f"drifting move: the end point did not converge to the goal "
+                f"({np.linalg.norm(miss) * 1e3:.3f} mm off after 4 plans)"
+            )
+        assert isinstance(traj, PathTrajectory)
+        traj.correction = miss
+    return traj
+
+
+#: a drifting move's end point is re-planned until this close to its goal [m], then the
+#: residual is blended in (``plan_trajectory``)
+DRIFT_TOLERANCE = 2e-4
+
+
+def _velocity(name: str, v: ArrayLike | None) -> np.ndarray:
+    out = np.zeros(3) if v is None else np.asarray(v, dtype=float)
+    if out.shape != (3,) or not np.all(np.isfinite(out)):
+        raise PlanningError(f"{name} velocity {out.tolist()} must be 3 finite values [m/s]")
+    return out
+
+
+def _plan_trajectory(
+    config: RobotConfig,
+    dyn: Dynamics,
+    start: ArrayLike,
+    goal: ArrayLike,
+    options: MoveOptions,
+    payload: Payload | None,
+    v0: np.ndarray | None = None,
+    v1: np.ndarray | None = None,
+) -> Trajectory:
+    """The trajectory of ``plan_move`` (path + law, optionally drifting), not yet sampled."""
     p0, p1, th0, th1 = _poses(dyn, start, goal)
     law = Law(options.law)
     traj: Trajectory
+    drift = {}
+    if v0 is not None and v1 is not None:
+        drift = {"start_velocity": v0, "end_velocity": v1}
     if law is Law.RUCKIG:
         lim = AxisLimits(options.v_max, options.a_max, options.j_max)
         traj = cartesian_move(np.r_[p0, th0], np.r_[p1, th1], lim, dyn, payload=payload)
@@ -224,10 +346,5 @@ def plan_move(
                 tl = SineRampLaw(path.length, 1e9, ka)
             else:
                 tl = SineRampLaw(path.length, options.v_max, options.a_max)
-        traj = PathTrajectory(path, tl, dyn, payload=payload)
-    samples = traj.sample(options.period)
-    if options.check_limits:
-        require_within_limits(
-            samples, JointLimitSet.from_config(config, torque=options.torque_limit)
-        )
-    return PlannedMove(law, traj, samples, time.perf_counter() - t0)
+        traj = PathTrajectory(path, tl, dyn, payload=payload, **drift)
+    return traj

@@ -213,6 +213,7 @@ class PathTrajectory(Trajectory):
         *,
         start_velocity: ArrayLike = (0.0, 0.0, 0.0),
         end_velocity: ArrayLike = (0.0, 0.0, 0.0),
+        end_correction: ArrayLike = (0.0, 0.0, 0.0),
         payload: Payload | None = None,
     ) -> None:
         self.path = path
@@ -222,8 +223,9 @@ class PathTrajectory(Trajectory):
         self.duration = float(law.duration)
         self.v0 = np.asarray(start_velocity, dtype=float)
         self.v1 = np.asarray(end_velocity, dtype=float)
-        if self.v0.shape != (3,) or self.v1.shape != (3,):
-            raise PlanningError("start/end velocity must be (vx, vy, vz) [m/s]")
+        self.correction = np.asarray(end_correction, dtype=float)
+        if self.v0.shape != (3,) or self.v1.shape != (3,) or self.correction.shape != (3,):
+            raise PlanningError("start/end velocity and end correction must be 3-vectors")
         if abs(law.distance - path.length) > 1e-6 * max(1.0, path.length):
             raise PlanningError(
                 f"time law covers {law.distance:.6f} m but the path is {path.length:.6f} m long"
@@ -231,8 +233,8 @@ class PathTrajectory(Trajectory):
 
     @property
     def drift_displacement(self) -> F64:
-        """D(T) [m]: how far the drift moves the end point."""
-        return 0.5 * (self.v0 + self.v1) * self.duration
+        """D(T) [m]: how far the drift (and the end correction) moves the end point."""
+        return 0.5 * (self.v0 + self.v1) * self.duration + self.correction
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
@@ -248,7 +250,7 @@ class PathTrajectory(Trajectory):
         Xd = d1 * v_
         Xdd = d1 * a_ + d2 * v_**2
         Xddd = d1 * j_ + 3 * d2 * v_ * a_ + d3 * v_**3
-        if np.any(self.v0) or np.any(self.v1):
+        if np.any(self.v0) or np.any(self.v1) or np.any(self.correction):
             T = max(self.duration, 1e-12)
             u = (t / T)[:, None]
             b, B, db, ddb = _smoothstep(u)
@@ -257,4 +259,13 @@ class PathTrajectory(Trajectory):
             Xd[:, :3] += self.v0 + dv * b
             Xdd[:, :3] += dv * db / T
             Xddd[:, :3] += dv * ddb / T**2
+            if np.any(self.correction):
+                # a residual offset r blended in with b(u): zero speed and acceleration at both
+                # ends, so it moves the end point by r and nothing else at the ends
+                r = self.correction
+                dddb = 60 * (1 - 6 * u + 6 * u * u)
+                X[:, :3] += r * b
+                Xd[:, :3] += r * db / T
+                Xdd[:, :3] += r * ddb / T**2
+                Xddd[:, :3] += r * dddb / T**3
         return CartesianSamples(t, X, Xd, Xdd, Xddd)

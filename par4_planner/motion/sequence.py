@@ -1,0 +1,142 @@
+"""Trajectories made of pieces: a constant-velocity segment (the grasp dwell that tracks the belt,
+a hold at rest) and a sequence of trajectories played one after the other (a whole
+pick-and-place cycle: approach, dwell, depart, release).
+
+Each piece may carry its own payload (the tool is empty before the grasp, loaded after it):
+a ``Sequence`` resolves every piece's samples with that piece's dynamics and payload.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from par4_driver.errors import PlanningError
+from par4_driver.model.config import Payload
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.trajectory import (
+    F64,
+    CartesianSamples,
+    Trajectory,
+    TrajectorySamples,
+    resolve_joints,
+)
+
+__all__ = ["ConstantVelocity", "Sequence"]
+
+
+class ConstantVelocity(Trajectory):
+    """X(t) = X0 + t·(v, 0) for t in [0, duration]: the tool moves with the belt (or rests).
+
+    Args:
+        start: pose (x, y, z, θ) at t = 0 [m, rad], base frame.
+        velocity: (vx, vy, vz) [m/s]; the plate angle θ stays constant.
+        duration: [s], > 0.
+    """
+
+    def __init__(
+        self,
+        start: ArrayLike,
+        velocity: ArrayLike,
+        duration: float,
+        dynamics: Dynamics,
+        *,
+        payload: Payload | None = None,
+    ) -> None:
+        self.X0 = np.asarray(start, dtype=float)
+        self.v = np.asarray(velocity, dtype=float)
+        if self.X0.shape != (4,) or self.v.shape != (3,):
+            raise PlanningError("ConstantVelocity: start is (x, y, z, θ), velocity (vx, vy, vz)")
+        if not (duration > 0 and np.isfinite(duration)):
+            raise PlanningError(f"ConstantVelocity: duration {duration} s must be > 0")
+        self.duration = float(duration)
+        self.dynamics = dynamics
+        self.payload = payload
+
+    def cartesian(self, t: ArrayLike) -> CartesianSamples:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        n = t.size
+        X = np.tile(self.X0, (n, 1))
+        X[:, :3] += t[:, None] * self.v
+        Xd = np.zeros((n, 4))
+        Xd[:, :3] = self.v
+        zeros = np.zeros((n, 4))
+        return CartesianSamples(t, X, Xd, zeros, zeros.copy())
+
+
+class Sequence(Trajectory):
+    """Trajectories played back to back; piece k starts when piece k − 1 ends.
+
+    The caller makes the pieces meet (pose, velocity and acceleration at each junction);
+    ``junction_gaps`` measures how well they do.
+    """
+
+    def __init__(self, pieces: list[Trajectory]) -> None:
+        if not pieces:
+            raise PlanningError("Sequence: no pieces")
+        self.pieces = list(pieces)
+        self.dynamics = pieces[0].dynamics
+        self.payload = pieces[0].payload
+        d = np.array([p.duration for p in pieces], dtype=float)
+        self.offsets = np.concatenate([[0.0], np.cumsum(d)])
+        self.duration = float(self.offsets[-1])
+
+    def start_of(self, k: int) -> float:
+        """When piece ``k`` starts [s from the sequence's start]."""
+        return float(self.offsets[k])
+
+    def _split(self, t: F64) -> list[tuple[int, F64]]:
+        k = np.clip(np.searchsorted(self.offsets, t, side="right") - 1, 0, len(self.pieces) - 1)
+        return [(i, t[k == i]) for i in range(len(self.pieces)) if np.any(k == i)]
+
+    def cartesian(self, t: ArrayLike) -> CartesianSamples:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        parts = [self.pieces[i].cartesian(ti - self.offsets[i]) for i, ti in self._split(t)]
+        return CartesianSamples(
+            t,
+            *(np.concatenate([getattr(c, f) for c in parts]) for f in ("X", "Xd", "Xdd", "Xddd")),
+        )
+
+    def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        out = []
+        for i, ti in self._split(t):
+            piece = self.pieces[i]
+            c = piece.cartesian(ti - self.offsets[i])
+            q, qd, qdd, tau = resolve_joints(
+                piece.dynamics, c.X, c.Xd, c.Xdd, payload=piece.payload, check_limits=check_limits
+            )
+            out.append((c, q, qd, qdd, tau))
+        cat = np.concatenate
+        return TrajectorySamples(
+            t,
+            cat([o[0].X for o in out]),
+            cat([o[0].Xd for o in out]),
+            cat([o[0].Xdd for o in out]),
+            cat([o[0].Xddd for o in out]),
+            cat([o[1] for o in out]),
+            cat([o[2] for o in out]),
+            cat([o[3] for o in out]),
+            cat([o[4] for o in out]),
+        )
+
+    def times(self, period: float) -> F64:
+        """Every piece's own grid at ``period`` (each piece's end kept exactly), shifted."""
+        parts = [self.pieces[0].times(period)]
+        for k in range(1, len(self.pieces)):
+            parts.append(self.pieces[k].times(period)[1:] + self.offsets[k])
+        return np.concatenate(parts)
+
+    def junction_gaps(self) -> F64:
+        """Per junction: max |Δ| over pose, velocity and acceleration between the end of one
+        piece and the start of the next (m, m/s, m/s²; θ in rad), shape (pieces − 1,)."""
+        gaps = []
+        for a, b in zip(self.pieces[:-1], self.pieces[1:], strict=True):
+            ea, sb = a.cartesian([a.duration]), b.cartesian([0.0])
+            gaps.append(
+                max(
+                    float(np.abs(getattr(ea, f) - getattr(sb, f)).max())
+                    for f in ("X", "Xd", "Xdd")
+                )
+            )
+        return np.array(gaps)
