@@ -29,6 +29,7 @@ setup(
             "driver = par4_driver.ros.nodes.driver:main",
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
+            "planner = par4_planner.ros.planner_node:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

@@ -58,3 +58,32 @@ par4_state:
     seed_speed_limit: 0.0            # [rad/s] a joint state implying a faster joint move than this
                                      # since the last one (a jump: restart, glitch, bag loop) is
                                      # solved cold, not from the last pose; 0 = 1.5 x velocity_max
+par4_planner:
+  ros__parameters:
+    robot_config: ""                 # "" = the installed config/par4.yaml
+    strategy: lookahead              # pick order: fifo | edf (earliest deadline) | lookahead
+    lookahead: 4                     # objects ordered by the lookahead strategy (1..6)
+    law: time_optimal                # adaptive (the thesis's, §4.1.3.2) | time_optimal | sine_ramp
+    a_max: 150.0                     # Cartesian acceleration bound incl. centripetal [m/s^2]
+    j_max: 100000.0                  # path jerk bound [m/s^3] (time-optimal law)
+    rise: 0.02                       # h1: vertical straight before each corner [m]
+    corner: 0.025                    # h2: clothoid corner size [m]
+    dwell: 0.03                      # grasp dwell tracking the belt, vacuum on at its start [s]
+    release: 0.02                    # rest at the place station after the vacuum opens [s]
+    place: [0.0, 0.30, -0.65, 0.0]   # place station (x, y, z [m], tool yaw [rad]), par4_base
+    window_upstream: -0.40           # pick window along the belt direction [m] (p . direction):
+    window_downstream: 0.40          #   a grasp and its dwell happen between these
+    grasp_height: -0.70              # typical grasp z [m] (duration estimates only)
+    payload_mass: 0.1                # what the tool carries after the grasp [kg]
+    symmetry_classes: [box]          # object classes with a yaw symmetry ...
+    symmetry_deg: [90.0]             # ... and its angle: grasp yaw = object yaw + k x this
+    belt_direction: [1.0, 0.0, 0.0]  # unit vector of belt motion, par4_base (horizontal)
+    belt_rollover: 0.0               # conveyor/state position wraps after this travel [m]; 0 = never
+    belt_max_age: 0.1                # no pick is planned on a belt state older than this [s]
+    merge_distance: 0.02             # detections closer in belt coordinates are one object [m]
+    max_detection_age: 2.0           # older detections (capture stamp) are refused [s]
+    min_confidence: 0.5              # detections below are not objects
+    queue_size: 50                   # objects waiting at most (beyond: rejected, queue full)
+    pipeline: 2                      # cycles with the driver at once (<= its queue_depth + 1)
+    send_margin: 0.06                # a cycle starts at least this long after it is sent [s]
+    diagnostics_rate: 1.0            # [Hz]

@@ -37,6 +37,8 @@ def run_node(
     signalled = threading.Event()
 
     def on_signal(signum: int, frame) -> None:
+        if signalled.is_set():
+            return  # shutting down already: a second signal must not break the cleanup
         signalled.set()
         raise KeyboardInterrupt
 

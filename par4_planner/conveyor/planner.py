@@ -1,0 +1,483 @@
+"""The pick-and-place planner's logic (ROS-free): objects in, cycles and events out.
+
+``PickPlanner`` keeps the belt estimate, the tracks, the pick queue and the cycles sent to the
+driver; the node feeds it messages and the clock, sends the cycles it returns and publishes
+its events. Every object seen gets one ``detected`` event and exactly one final outcome
+(``picked``, ``missed``, ``rejected``, ``aborted``): ``Ledger.balanced`` checks
+seen = final outcomes + still queued.
+
+Cycles chain: each starts at rest at the place station when the previous one ends
+(``t_ready``); up to ``pipeline`` cycles are with the driver at once, so it always has the next
+one queued. A cycle is sent only if its start is at least ``send_margin`` after the moment it is
+handed over; a later start is re-planned instead, never sent late. A goal the driver rejects or
+aborts ends its object as ``aborted``; the cycles sent after it are cancelled and their objects
+queued again; the robot first returns to the place station from where it stopped (a recovery
+move planned from the measured pose), then picking resumes.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from par4_planner.conveyor.belt import BeltConfig, BeltEstimator, BeltUnusableError
+from par4_planner.conveyor.intercept import (
+    CycleConfig,
+    CyclePlan,
+    CyclePlanner,
+    InterceptCode,
+    InterceptionError,
+)
+from par4_planner.conveyor.tracking import (
+    Detection,
+    InvalidDetectionError,
+    Track,
+    Tracker,
+    TrackerConfig,
+)
+
+__all__ = ["Event", "Ledger", "PickPlanner", "PlannerConfig", "RequestCode", "State", "Strategy"]
+
+
+class Strategy(str, Enum):
+    """Which queued object is picked next."""
+
+    FIFO = "fifo"  # first seen first
+    EDF = "edf"  # earliest deadline (leaves the window first) first
+    LOOKAHEAD = "lookahead"  # the order of the next few that picks the most (simulated)
+
+
+class State(str, Enum):
+    """An object's state; the last four are final."""
+
+    DETECTED = "detected"
+    QUEUED = "queued"
+    ACCEPTED = "accepted"
+    PICKED = "picked"
+    MISSED = "missed"
+    REJECTED = "rejected"
+    ABORTED = "aborted"
+
+
+FINAL = (State.PICKED, State.MISSED, State.REJECTED, State.ABORTED)
+
+
+class RequestCode(Enum):
+    """Answers to an explicit pick request (RequestPick.srv codes)."""
+
+    ACCEPTED = 0
+    INVALID = 1
+    UNREACHABLE = 2
+    LATE = 3
+    DUPLICATE = 4
+    QUEUE_FULL = 5
+    NOT_READY = 6
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One state change: time [s], object id, new state, reason, and the plan's figures."""
+
+    stamp: float
+    object_id: str
+    state: State
+    reason: str = ""
+    detection_time: float = 0.0
+    planned_pick_time: float = 0.0
+    pick_position: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    cycle_time: float = math.nan
+
+
+@dataclass(slots=True)
+class Ledger:
+    """Counts per final outcome, and the objects seen."""
+
+    seen: int = 0
+    outcomes: Counter = field(default_factory=Counter)
+
+    def balanced(self, pending: int) -> bool:
+        """seen = picked + missed + rejected + aborted + pending (queued, accepted)."""
+        return self.seen == sum(self.outcomes[s] for s in FINAL) + pending
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerConfig:
+    """Planner parameters (the node's ROS parameters). SI units.
+
+    Attributes:
+        cycle: how cycles are planned (place station, window, law, dwell).
+        belt, tracker: belt estimation and track merging.
+        strategy: pick order; lookahead: objects ordered by the lookahead strategy.
+        queue_size: objects waiting at most (beyond: rejected, QUEUE_FULL).
+        pipeline: cycles with the driver at once (≤ the driver's queue_depth + 1).
+        send_margin: a cycle's start must be at least this long after it is sent [s] (the
+            driver validates a goal before accepting it: ~20 ms for a 400-point cycle here).
+        min_confidence: detections below are ignored (not objects).
+    """
+
+    cycle: CycleConfig = field(default_factory=CycleConfig)
+    belt: BeltConfig = field(default_factory=BeltConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    strategy: Strategy = Strategy.LOOKAHEAD
+    lookahead: int = 4
+    queue_size: int = 50
+    pipeline: int = 2
+    send_margin: float = 0.06
+    min_confidence: float = 0.5
+
+    def __post_init__(self) -> None:
+        Strategy(self.strategy)
+        if not 1 <= self.lookahead <= 6:
+            raise ValueError(f"lookahead {self.lookahead} must be in [1, 6]")
+        if self.queue_size < 1 or self.pipeline < 1:
+            raise ValueError("queue_size and pipeline must be >= 1")
+        if not (math.isfinite(self.send_margin) and self.send_margin >= 0):
+            raise ValueError(f"send_margin {self.send_margin} s must be >= 0")
+
+
+@dataclass(frozen=True, slots=True)
+class Candidates:
+    """What to plan next: track copies in order, a belt copy, its speed, the ready time."""
+
+    tracks: list[Track]
+    belt: BeltEstimator
+    v: float
+    t_ready: float
+
+
+@dataclass(slots=True)
+class Entry:
+    track: Track
+    state: State
+    place: np.ndarray | None = None  # per-request place pose (None: the configured station)
+    plan: CyclePlan | None = None
+
+
+class PickPlanner:
+    """Tracks, queue, cycles in flight and the ledger. Not thread-safe: the node locks."""
+
+    def __init__(self, robot, config: PlannerConfig = PlannerConfig(), dynamics=None) -> None:
+        self.config = config
+        self.belt = BeltEstimator(config.belt)
+        self.tracker = Tracker(self.belt, config.tracker)
+        self.cycles = CyclePlanner(robot, config.cycle, dynamics)
+        self.entries: dict[str, Entry] = {}
+        self.in_flight: list[CyclePlan] = []  # sent, not finished, in start order
+        self.ledger = Ledger()
+        self.events: list[Event] = []
+        self.recovering = False  # the robot must go back to the place station first
+        self.planning_times: list[float] = []
+
+    # ---- bookkeeping -------------------------------------------------------------------
+
+    def _event(self, now: float, e: Entry | None, oid: str, state: State, reason: str = ""):
+        plan = e.plan if e is not None else None
+        det = e.track.detection.stamp if e is not None else 0.0
+        self.events.append(
+            Event(
+                now,
+                oid,
+                state,
+                reason,
+                detection_time=det,
+                planned_pick_time=plan.t_pick if plan else 0.0,
+                pick_position=tuple(plan.pick_position) if plan else (math.nan,) * 3,
+                cycle_time=plan.duration if plan else math.nan,
+            )
+        )
+        if e is not None:
+            e.state = state
+        if state in FINAL:
+            self.ledger.outcomes[state] += 1
+            self.entries.pop(oid, None)
+            self.tracker.remove(oid)
+
+    def pending(self) -> int:
+        return len(self.entries)
+
+    def take_events(self) -> list[Event]:
+        out, self.events = self.events, []
+        return out
+
+    # ---- inputs ------------------------------------------------------------------------
+
+    def on_belt(self, stamp: float, position: float, velocity: float, running: bool) -> None:
+        self.belt.update(stamp, position, velocity, running)
+
+    def on_detection(self, now: float, det: Detection, frame_ok: bool = True) -> Entry | None:
+        """A detection from the camera (vision/objects). Returns its entry when it is new."""
+        if det.confidence < self.config.min_confidence and math.isfinite(det.confidence):
+            return None  # not an object
+        oid = det.id or "(no id)"
+        try:
+            det.validate(now, frame_ok, self.config.tracker.max_detection_age)
+        except InvalidDetectionError as e:
+            known = self.tracker.known(det.id) if det.id else None
+            if known is None:  # a bad first sighting is an object seen and refused
+                self.ledger.seen += 1
+                self._event(now, None, oid, State.DETECTED)
+                self._event(now, None, oid, State.REJECTED, f"invalid detection: {e}")
+            return None
+        if self.belt.last is None:
+            return None  # no belt state: nothing can be predicted (the node reports NOT_READY)
+        track, new = self.tracker.update(det)
+        if track is None or not new:
+            return None
+        entry = Entry(track, State.DETECTED)
+        self.entries[track.id] = entry
+        self.ledger.seen += 1
+        self._event(now, entry, track.id, State.DETECTED)
+        if len(self.entries) > self.config.queue_size:
+            self._event(now, entry, track.id, State.REJECTED, "the pick queue is full")
+            return None
+        self._event(now, entry, track.id, State.QUEUED)
+        return entry
+
+    def request(
+        self, now: float, det: Detection, place: np.ndarray | None, driver_ready: bool
+    ) -> tuple[RequestCode, str, float]:
+        """An explicit pick request: (code, reason, expected pick time [s] or 0)."""
+        try:
+            det.validate(now, True, self.config.tracker.max_detection_age)
+        except InvalidDetectionError as e:
+            return RequestCode.INVALID, str(e), 0.0
+        if not det.id:
+            return RequestCode.INVALID, "object id is empty", 0.0
+        if self.tracker.known(det.id) is not None:
+            return RequestCode.DUPLICATE, f"object {det.id!r} is already known", 0.0
+        if not driver_ready:
+            return RequestCode.NOT_READY, "the driver's execute_trajectory is not available", 0.0
+        try:
+            v = self.belt.check(now)
+        except BeltUnusableError as e:
+            return RequestCode.NOT_READY, str(e), 0.0
+        if len(self.entries) >= self.config.queue_size:
+            return (
+                RequestCode.QUEUE_FULL,
+                f"the pick queue is full ({self.config.queue_size} objects, queue_size)",
+                0.0,
+            )
+        if place is not None:
+            if place.shape != (4,) or not np.all(np.isfinite(place[:3])):
+                return RequestCode.INVALID, f"place pose {place.tolist()} is not finite", 0.0
+            if not self._reachable(place):
+                return RequestCode.UNREACHABLE, f"place {place[:3].tolist()} is unreachable", 0.0
+            station = self.cycles.place[:3]
+            if np.linalg.norm(place[:3] - station) > 1e-3:
+                return (
+                    RequestCode.INVALID,
+                    f"place {place[:3].round(4).tolist()} m is not the configured place "
+                    f"station {station.round(4).tolist()} m (one station per planner; "
+                    "parameter place)",
+                    0.0,
+                )
+        r = self.tracker.belt_coordinates(det)
+        probe = Track(det.id, det, r, det.stamp)
+        t_in, t_out = self.cycles.window_times(probe, self.belt, v)
+        t_free = self._backlog_end(now, v)
+        p_in = probe.position(self.belt, max(t_in, now))
+        if not self._reachable(np.r_[p_in, 0.0]):
+            return (
+                RequestCode.UNREACHABLE,
+                f"the object's path at {p_in.round(3).tolist()} m is outside the workspace",
+                0.0,
+            )
+        t_pick = max(t_free + self.cycles.move_estimate(p_in), t_in)
+        if t_pick + self.cycles.config.dwell > t_out:
+            return (
+                RequestCode.LATE,
+                f"it leaves the pick window at {t_out:.3f} s; the earliest grasp is at "
+                f"{t_pick:.3f} s (queue ahead: {len(self.entries)} objects)",
+                0.0,
+            )
+        track, _ = self.tracker.update(det)
+        assert track is not None
+        entry = Entry(track, State.DETECTED, place=place)
+        self.entries[track.id] = entry
+        self.ledger.seen += 1
+        self._event(now, entry, track.id, State.DETECTED)
+        self._event(now, entry, track.id, State.QUEUED, "requested")
+        return RequestCode.ACCEPTED, "", t_pick
+
+    def _reachable(self, pose: np.ndarray) -> bool:
+        kin = self.cycles.dyn.kin
+        X = np.array([[pose[0], pose[1], pose[2], 0.0]])
+        return bool(kin.igm_report(X).ok[0])
+
+    # ---- planning ----------------------------------------------------------------------
+
+    def t_ready(self, now: float) -> float:
+        """When the robot is free for the next cycle (at rest at the place station)."""
+        t = now + self.config.send_margin
+        if self.in_flight:
+            t = max(t, self.in_flight[-1].t_end)
+        return t
+
+    def _backlog_end(self, now: float, v: float) -> float:
+        """Estimated end of the queued work: in flight + the queue's cycle estimates."""
+        t = self.t_ready(now)
+        for e in self.entries.values():
+            if e.state is State.QUEUED:
+                t += self.cycles.cycle_estimate(e.track.position(self.belt, now))
+        return t
+
+    def expire(self, now: float) -> None:
+        """Objects that can no longer be reached before they leave the window: missed."""
+        try:
+            v = self.belt.check(now)
+        except BeltUnusableError:
+            return  # stopped belt: objects stay where they are
+        t_ready = self.t_ready(now)
+        dwell = self.cycles.config.dwell
+        for oid, e in list(self.entries.items()):
+            if e.state is not State.QUEUED:
+                continue
+            _, t_out = self.cycles.window_times(e.track, self.belt, v)
+            p = e.track.position(self.belt, t_ready)
+            if t_ready + self.cycles.move_estimate(p) * 0.8 + dwell > t_out:
+                self._event(
+                    now,
+                    e,
+                    oid,
+                    State.MISSED,
+                    f"leaves the pick window at {t_out:.3f} s; the robot is busy until "
+                    f"{t_ready:.3f} s",
+                )
+
+    def order(self, now: float, v: float) -> list[Entry]:
+        """Queued entries in the order the strategy would pick them."""
+        queued = [e for e in self.entries.values() if e.state is State.QUEUED]
+        if not queued:
+            return []
+        deadline = {id(e): self.cycles.window_times(e.track, self.belt, v)[1] for e in queued}
+        strategy = Strategy(self.config.strategy)
+        if strategy is Strategy.FIFO:
+            return sorted(queued, key=lambda e: e.track.first_seen)
+        by_deadline = sorted(queued, key=lambda e: deadline[id(e)])
+        if strategy is Strategy.EDF or len(by_deadline) == 1:
+            return by_deadline
+        head = by_deadline[: self.config.lookahead]
+        t0 = self.t_ready(now)
+        best, best_key = head, None
+        for perm in itertools.permutations(head):
+            t, count = t0, 0
+            for e in perm:
+                t_in, t_out = self.cycles.window_times(e.track, self.belt, v)
+                p = e.track.position(self.belt, max(t, t_in))
+                est = self.cycles.move_estimate(p)
+                t_pick = max(t + est, t_in)
+                if t_pick + self.cycles.config.dwell > t_out:
+                    continue
+                count += 1
+                t = t_pick + self.cycles.config.dwell + est + self.cycles.config.release
+            key = (count, -t)
+            if best_key is None or key > best_key:
+                best, best_key = list(perm), key
+        return best + by_deadline[len(head) :]
+
+    def candidates(self, now: float, driver_ready: bool) -> Candidates | None:
+        """What to plan next, in order, when the pipeline has room (None: nothing now).
+
+        Copies of the tracks and the belt are returned, so the slow part (``CyclePlanner.plan``,
+        ~5-100 ms) runs without the node's lock while detections keep arriving; ``plan_failed``
+        and ``sent`` bring the outcome back.
+        """
+        if not driver_ready or self.recovering:
+            return None
+        self.expire(now)
+        if len([c for c in self.in_flight if c.t_end > now]) >= self.config.pipeline:
+            return None
+        try:
+            v = self.belt.check(now)
+        except BeltUnusableError:
+            return None
+        order = self.order(now, v)
+        if not order:
+            return None
+        return Candidates(
+            [copy.deepcopy(e.track) for e in order[:3]],
+            copy.deepcopy(self.belt),
+            v,
+            self.t_ready(now),
+        )
+
+    def plan_next(self, now: float, driver_ready: bool) -> CyclePlan | None:
+        """``candidates`` + plan + failures, in one call (for callers without threads)."""
+        c = self.candidates(now, driver_ready)
+        if c is None:
+            return None
+        for track in c.tracks:
+            try:
+                plan = self.cycles.plan(track, c.belt, c.v, c.t_ready)
+            except InterceptionError as err:
+                self.plan_failed(now, track.id, err)
+                continue
+            self.planning_times.append(plan.planning_time)
+            return plan
+        return None
+
+    def plan_failed(self, now: float, track_id: str, err: InterceptionError) -> None:
+        e = self.entries.get(track_id)
+        if e is None or e.state is not State.QUEUED:
+            return
+        reason = str(err) if err.code is InterceptCode.LATE else f"{err.code.value}: {err}"
+        self._event(now, e, track_id, State.MISSED, reason)
+
+    def sent(self, now: float, plan: CyclePlan) -> bool:
+        """The node hands the plan over now: False when it must not be sent (its object is
+        no longer queued, the chain changed meanwhile, or its start is too soon: planning
+        took too long; the object stays queued and is planned again, never sent late)."""
+        e = self.entries.get(plan.track_id)
+        if e is None or e.state is not State.QUEUED or self.recovering:
+            return False
+        if plan.t_start < now + 0.5 * self.config.send_margin:
+            return False
+        if self.in_flight and plan.t_start < self.in_flight[-1].t_end - 1e-9:
+            return False
+        e.plan = plan
+        self.in_flight.append(plan)
+        self._event(now, e, plan.track_id, State.ACCEPTED)
+        return True
+
+    def finished(self, now: float, track_id: str, success: bool, reason: str) -> None:
+        """The driver's result for a cycle."""
+        plan = next((c for c in self.in_flight if c.track_id == track_id), None)
+        if plan is None and not success:
+            return  # a cycle already cancelled and its object queued again
+        if plan is not None:
+            self.in_flight.remove(plan)
+        e = self.entries.get(track_id)
+        if success:
+            if e is not None:
+                self._event(now, e, track_id, State.PICKED)
+            return
+        if e is not None:
+            self._event(now, e, track_id, State.ABORTED, reason)
+        # the chain is broken: later cycles are cancelled (the node cancels their goals)
+        for c in list(self.in_flight):
+            if plan is None or c.t_start >= plan.t_start:
+                self.in_flight.remove(c)
+                later = self.entries.get(c.track_id)
+                if later is not None:
+                    later.plan = None
+                    self._event(
+                        now, later, c.track_id, State.QUEUED, f"re-planned after: {reason}"
+                    )
+        self.recovering = True
+
+    def driver_lost(self, now: float, reason: str) -> None:
+        """The driver went away: every cycle in flight is aborted, the robot must recover."""
+        for c in list(self.in_flight):
+            self.finished(now, c.track_id, False, reason)
+        self.recovering = True
+
+    def recovered(self) -> None:
+        """The robot is at rest at the place station again."""
+        self.recovering = False
+        self.in_flight = []

@@ -1,0 +1,529 @@
+"""The pick-and-place planner node ``par4_planner`` (executable ``planner``): a thin adapter.
+
+- subscribes ``vision/objects`` (par4_msgs/TrackedObjectArray), ``conveyor/state``
+  (par4_msgs/ConveyorState), ``joint_states`` (for recovery moves from the measured pose);
+- serves ``request_pick`` (par4_msgs/RequestPick: a tracker's explicit request) and
+  ``plan_cycle`` (par4_msgs/PlanCycle: offline planning of one move);
+- sends cycles to the driver's ``execute_trajectory`` (stamped, chained, vacuum outputs);
+- publishes ``pick_events`` (par4_msgs/PickEvent, one per object per state change) and
+  ``/diagnostics`` (queue, planning time, belt state age, picks per minute, ledger).
+
+All logic is in ``par4_planner.conveyor.planner.PickPlanner``; this module translates.
+Planning runs in its own thread (a cycle takes 5-100 ms to plan), so detections are taken
+while it works.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from par4_driver.control.execution import ResultCode
+from par4_driver.errors import Par4Error, PlanningError
+from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_driver.ros.compat import ActionClient, run_node
+from par4_driver.ros.conversions import point_msg, seconds_to_duration, time_to_seconds
+from par4_msgs.action import ExecuteTrajectory
+from par4_msgs.msg import ConveyorState, PickEvent, TimedOutput, TrackedObjectArray
+from par4_msgs.srv import PlanCycle, RequestPick
+from par4_planner.conveyor.belt import BeltConfig
+from par4_planner.conveyor.intercept import (
+    CycleConfig,
+    CyclePlan,
+    InterceptCode,
+    InterceptionError,
+    PickWindow,
+)
+from par4_planner.conveyor.planner import (
+    Event,
+    PickPlanner,
+    PlannerConfig,
+    RequestCode,
+    State,
+    Strategy,
+)
+from par4_planner.conveyor.tracking import Detection, TrackerConfig
+from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
+
+FRAME = "par4_base"
+OUTCOME = {
+    State.PICKED: PickEvent.PICKED,
+    State.MISSED: PickEvent.MISSED,
+    State.REJECTED: PickEvent.REJECTED,
+    State.ABORTED: PickEvent.ABORTED,
+    State.DETECTED: PickEvent.DETECTED,
+    State.QUEUED: PickEvent.QUEUED,
+    State.ACCEPTED: PickEvent.ACCEPTED,
+}
+LAWS = {
+    PlanCycle.Request.LAW_ADAPTIVE: Law.ADAPTIVE,
+    PlanCycle.Request.LAW_TIME_OPTIMAL: Law.TIME_OPTIMAL,
+    PlanCycle.Request.LAW_SINE_RAMP: Law.SINE_RAMP,
+    PlanCycle.Request.LAW_RUCKIG: Law.RUCKIG,
+    PlanCycle.Request.LAW_TORQUE_MINIMAL: Law.TORQUE_MINIMAL,
+}
+PATHS = {
+    PlanCycle.Request.PATH_DEFAULT: None,
+    PlanCycle.Request.PATH_CLOTHOID: PathShape.CLOTHOID,
+    PlanCycle.Request.PATH_HALF_ELLIPSE: PathShape.HALF_ELLIPSE,
+}
+
+PARAMS = {
+    "robot_config": "",
+    "strategy": "lookahead",  # fifo | edf | lookahead
+    "lookahead": 4,
+    "law": "time_optimal",  # adaptive | time_optimal | torque_minimal | sine_ramp
+    "a_max": 150.0,
+    "j_max": 1e5,
+    "rise": 0.02,
+    "corner": 0.025,
+    "dwell": 0.03,
+    "release": 0.02,
+    "place": [0.0, 0.30, -0.65, 0.0],
+    "window_upstream": -0.40,
+    "window_downstream": 0.40,
+    "grasp_height": -0.70,
+    "payload_mass": 0.1,
+    "symmetry_classes": ["box"],
+    "symmetry_deg": [90.0],
+    "belt_direction": [1.0, 0.0, 0.0],
+    "belt_rollover": 0.0,
+    "belt_max_age": 0.1,
+    "merge_distance": 0.02,
+    "max_detection_age": 2.0,
+    "min_confidence": 0.5,
+    "queue_size": 50,
+    "pipeline": 2,
+    "send_margin": 0.06,
+    "diagnostics_rate": 1.0,
+}
+
+
+def _stamp(t: float) -> Time:
+    ns = max(round(t * 1e9), 0)
+    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("par4_planner")
+        for name, default in PARAMS.items():
+            self.declare_parameter(name, default)
+        p = {n: self.get_parameter(n).value for n in PARAMS}
+        path = p["robot_config"] or str(default_config_path())
+        robot = load_robot_config(path)
+        self.robot = robot.with_payload(float(p["payload_mass"]))
+        self.dyn = Dynamics(self.robot)
+        cycle = CycleConfig(
+            options=MoveOptions(
+                law=Law(p["law"]),
+                rise=float(p["rise"]),
+                corner=float(p["corner"]),
+                a_max=float(p["a_max"]),
+                j_max=float(p["j_max"]),
+            ),
+            place=tuple(float(v) for v in p["place"]),
+            window=PickWindow(float(p["window_upstream"]), float(p["window_downstream"])),
+            dwell=float(p["dwell"]),
+            release=float(p["release"]),
+            symmetry={
+                c: math.radians(d)
+                for c, d in zip(p["symmetry_classes"], p["symmetry_deg"], strict=True)
+            },
+            grasp_height=float(p["grasp_height"]),
+        )
+        self.config = PlannerConfig(
+            cycle=cycle,
+            belt=BeltConfig(
+                direction=tuple(float(v) for v in p["belt_direction"]),
+                rollover=float(p["belt_rollover"]),
+                max_age=float(p["belt_max_age"]),
+            ),
+            tracker=TrackerConfig(
+                merge_distance=float(p["merge_distance"]),
+                max_detection_age=float(p["max_detection_age"]),
+            ),
+            strategy=Strategy(p["strategy"]),
+            lookahead=int(p["lookahead"]),
+            queue_size=int(p["queue_size"]),
+            pipeline=int(p["pipeline"]),
+            send_margin=float(p["send_margin"]),
+            min_confidence=float(p["min_confidence"]),
+        )
+        self.core = PickPlanner(self.robot, self.config, self.dyn)
+        self.core.cycles.move_estimate(np.zeros(3))  # the duration table, before any request
+        self.lock = threading.Lock()
+        self.q_measured: np.ndarray | None = None
+        self.goals: dict[str, object] = {}  # track id -> goal handle
+        self.picked_times: list[float] = []
+        self.last_planning_ms = math.nan
+
+        inputs = ReentrantCallbackGroup()
+        deep = QoSProfile(
+            depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+        )
+        self.create_subscription(
+            TrackedObjectArray, "vision/objects", self._on_objects, deep, callback_group=inputs
+        )
+        self.create_subscription(
+            ConveyorState, "conveyor/state", self._on_belt, deep, callback_group=inputs
+        )
+        self.create_subscription(
+            JointState, "joint_states", self._on_js, qos_profile_sensor_data, callback_group=inputs
+        )
+        self.pub_events = self.create_publisher(PickEvent, "pick_events", deep)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_service(RequestPick, "request_pick", self._on_request, callback_group=inputs)
+        self.create_service(PlanCycle, "plan_cycle", self._on_plan_cycle, callback_group=inputs)
+        self.action = ActionClient(
+            self, ExecuteTrajectory, "execute_trajectory", callback_group=inputs
+        )
+        self.create_timer(
+            1.0 / float(p["diagnostics_rate"]), self._diagnostics, callback_group=inputs
+        )
+        self.planning = MutuallyExclusiveCallbackGroup()
+        self.create_timer(0.005, self._plan_tick, callback_group=self.planning)
+        self.get_logger().info(
+            f"planner ready: law {cycle.options.law.value}, strategy "
+            f"{self.config.strategy.value}, window [{cycle.window.upstream}, "
+            f"{cycle.window.downstream}] m, place {list(cycle.place)}"
+        )
+
+    # ---- time ---------------------------------------------------------------------------
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ---- inputs -------------------------------------------------------------------------
+
+    def _on_belt(self, msg: ConveyorState) -> None:
+        with self.lock:
+            try:
+                self.core.on_belt(
+                    time_to_seconds(msg.header.stamp), msg.position, msg.velocity, msg.running
+                )
+            except ValueError as e:
+                self.get_logger().warning(f"conveyor/state ignored: {e}", throttle_duration_sec=2)
+        self._publish_events()
+
+    def _on_js(self, msg: JointState) -> None:
+        with contextlib.suppress(ValueError, IndexError):
+            self.q_measured = np.array([msg.position[msg.name.index(n)] for n in JOINT_NAMES])
+
+    @staticmethod
+    def _detection(o, header_stamp: float) -> Detection:
+        stamp = time_to_seconds(o.stamp)
+        if stamp == 0.0:
+            stamp = header_stamp
+        v = o.position
+        return Detection(
+            o.id,
+            o.class_name,
+            stamp,
+            (v.x, v.y, v.z),
+            o.yaw,
+            o.belt_position,
+            o.confidence,
+        )
+
+    def _on_objects(self, msg: TrackedObjectArray) -> None:
+        now = self.now()
+        frame_ok = msg.header.frame_id in ("", FRAME)
+        hs = time_to_seconds(msg.header.stamp)
+        with self.lock:
+            for o in msg.objects:
+                self.core.on_detection(now, self._detection(o, hs), frame_ok)
+        self._publish_events()
+
+    def _on_request(self, req, res):
+        now = self.now()
+        det = self._detection(req.object, 0.0)
+        place = np.array(
+            [req.place_position.x, req.place_position.y, req.place_position.z, req.place_yaw]
+        )
+        ready = self.action.server_is_ready()
+        with self.lock:
+            code, reason, t_pick = self.core.request(now, det, place, ready)
+            res.queue_length = self.core.pending()
+        res.code = code.value
+        res.accepted = code is RequestCode.ACCEPTED
+        res.reason = reason
+        res.expected_pick_time = _stamp(t_pick) if res.accepted else Time()
+        if not res.accepted:
+            self.get_logger().info(f"request_pick {det.id!r} refused ({code.name}): {reason}")
+        self._publish_events()
+        return res
+
+    # ---- planning -----------------------------------------------------------------------
+
+    def _plan_tick(self) -> None:
+        now = self.now()
+        ready = self.action.server_is_ready()
+        with self.lock:
+            if not ready and self.core.in_flight:
+                self.core.driver_lost(now, "the driver's execute_trajectory went away")
+            c = None if self.core.recovering else self.core.candidates(now, ready)
+        self._publish_events()
+        if self.core.recovering and ready:
+            self._recover()
+            return
+        if c is None:
+            return
+        for track in c.tracks:
+            try:
+                plan = self.core.cycles.plan(track, c.belt, c.v, c.t_ready)
+            except InterceptionError as err:
+                with self.lock:
+                    self.core.plan_failed(self.now(), track.id, err)
+                continue
+            except Par4Error as err:  # e.g. a sample outside the workspace
+                with self.lock:
+                    fail = InterceptionError(InterceptCode.UNREACHABLE, str(err))
+                    self.core.plan_failed(self.now(), track.id, fail)
+                continue
+            self.last_planning_ms = plan.planning_time * 1e3
+            with self.lock:
+                self.core.planning_times.append(plan.planning_time)
+                ok = self.core.sent(self.now(), plan)
+            if ok:
+                self._send(plan)
+            break
+        self._publish_events()
+
+    def _trajectory(self, samples, start: float) -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.header.stamp = _stamp(start)
+        msg.joint_names = list(JOINT_NAMES)
+        msg.points = [
+            point_msg(samples.q[k], samples.qd[k], samples.qdd[k], samples.tau[k], samples.t[k])
+            for k in range(len(samples.t))
+        ]
+        return msg
+
+    def _send(self, plan: CyclePlan) -> None:
+        goal = ExecuteTrajectory.Goal()
+        goal.trajectory = self._trajectory(plan.samples, plan.t_start)
+        goal.outputs = [
+            TimedOutput(time_from_start=seconds_to_duration(t), name=name, value=value)
+            for t, name, value in plan.outputs
+        ]
+        fut = self.action.send_goal_async(goal)
+        fut.add_done_callback(lambda f, tid=plan.track_id: self._on_goal_response(tid, f))
+
+    def _on_goal_response(self, track_id: str, fut) -> None:
+        handle = fut.result()
+        if not handle.accepted:
+            with self.lock:
+                self.core.finished(self.now(), track_id, False, "the driver rejected the goal")
+            self._cancel_later(track_id)
+            self._publish_events()
+            return
+        self.goals[track_id] = handle
+        handle.get_result_async().add_done_callback(
+            lambda f, tid=track_id: self._on_result(tid, f)
+        )
+
+    def _on_result(self, track_id: str, fut) -> None:
+        self.goals.pop(track_id, None)
+        res = fut.result().result
+        ok = res.error_code == ResultCode.SUCCESSFUL
+        reason = "" if ok else f"{ResultCode(res.error_code).name}: {res.error_string}"
+        now = self.now()
+        with self.lock:
+            if ok:
+                self.picked_times.append(now)
+            self.core.finished(now, track_id, ok, reason)
+        if not ok:
+            self.get_logger().warning(f"cycle for {track_id!r} ended: {reason}")
+            self._cancel_later(track_id)
+        self._publish_events()
+
+    def _cancel_later(self, track_id: str) -> None:
+        for tid, handle in list(self.goals.items()):
+            if tid != track_id:
+                handle.cancel_goal_async()
+                self.goals.pop(tid, None)
+
+    def _recover(self) -> None:
+        """Back to the place station from where the robot stands, then resume."""
+        q = self.q_measured
+        if q is None:
+            return
+        if self.goals:
+            return  # a cancelled goal still ending
+        kin = self.dyn.kin
+        X = kin.pose_from_joints(q)
+        here = np.r_[X[:3], float(kin.tool_yaw(X[3]))]
+        place = np.asarray(self.config.cycle.place, dtype=float)
+        if np.linalg.norm(here[:3] - place[:3]) < 5e-4:
+            with self.lock:
+                self.core.recovered()
+            self.get_logger().info("at the place station: picking resumes")
+            return
+        try:
+            move = plan_move(
+                self.robot,
+                here,
+                place,
+                MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0),
+                dynamics=self.dyn,
+            )
+        except PlanningError as e:
+            self.get_logger().error(f"recovery move to the place station impossible: {e}")
+            time.sleep(0.5)
+            return
+        goal = ExecuteTrajectory.Goal()
+        goal.trajectory = self._trajectory(move.samples, 0.0)
+        self.get_logger().info(
+            f"recovery: {np.linalg.norm(here[:3] - place[:3]) * 1e3:.1f} mm back to the place "
+            "station"
+        )
+        fut = self.action.send_goal_async(goal)
+        done = threading.Event()
+        fut.add_done_callback(lambda f: done.set())
+        done.wait(5.0)
+        if fut.done() and fut.result().accepted:
+            rdone = threading.Event()
+            rf = fut.result().get_result_async()
+            rf.add_done_callback(lambda f: rdone.set())
+            rdone.wait(move.duration + 5.0)
+        time.sleep(0.05)
+
+    # ---- plan_cycle ---------------------------------------------------------------------
+
+    def _on_plan_cycle(self, req, res):
+        t0 = time.perf_counter()
+
+        def nan_or(v: float, default):
+            return default if math.isnan(v) else v
+
+        try:
+            if req.law not in LAWS:
+                raise PlanningError(f"unknown law {req.law} (LAW_* constants)")
+            if req.path not in PATHS:
+                raise PlanningError(f"unknown path {req.path} (PATH_* constants)")
+            base = MoveOptions()
+            opts = MoveOptions(
+                law=LAWS[req.law],
+                path=PATHS[req.path],
+                rise=nan_or(req.rise, self.config.cycle.options.rise),
+                corner=nan_or(req.corner, self.config.cycle.options.corner),
+                a_max=nan_or(req.max_acceleration, self.config.cycle.options.a_max),
+                j_max=nan_or(req.max_jerk, base.j_max),
+                duration=None if math.isnan(req.duration) else req.duration,
+                cartesian_jerk_max=(
+                    None if math.isnan(req.max_cartesian_jerk) else req.max_cartesian_jerk
+                ),
+            )
+            robot = self.robot if math.isnan(req.payload) else self.robot.with_payload(req.payload)
+            sp, gp = req.start_position, req.goal_position
+            sv, gv = req.start_velocity, req.goal_velocity
+            move = plan_move(
+                robot,
+                [sp.x, sp.y, sp.z, req.start_yaw],
+                [gp.x, gp.y, gp.z, req.goal_yaw],
+                opts,
+                dynamics=self.dyn if robot is self.robot else None,
+                start_velocity=[sv.x, sv.y, sv.z],
+                end_velocity=[gv.x, gv.y, gv.z],
+            )
+        except (PlanningError, ValueError) as e:
+            text = str(e)
+            res.success = False
+            res.code = (
+                PlanCycle.Response.UNREACHABLE
+                if "unreachable" in text
+                else PlanCycle.Response.LIMIT_VIOLATED
+                if "limit" in text
+                else PlanCycle.Response.INVALID_REQUEST
+                if "must be" in text or "unknown" in text
+                else PlanCycle.Response.PLANNING_FAILED
+            )
+            res.message = text
+            res.planning_time = time.perf_counter() - t0
+            return res
+        s = move.samples
+        res.success = True
+        res.code = PlanCycle.Response.SUCCESS
+        res.trajectory = self._trajectory(s, 0.0)
+        res.duration = move.duration
+        res.peak_torque = [float(v) for v in np.abs(s.tau).max(axis=0)]
+        res.peak_acceleration = float(np.linalg.norm(s.Xdd[:, :3], axis=1).max())
+        res.planning_time = time.perf_counter() - t0
+        return res
+
+    # ---- outputs ------------------------------------------------------------------------
+
+    def _publish_events(self) -> None:
+        with self.lock:
+            events = self.core.take_events()
+        for e in events:
+            self.pub_events.publish(self._event_msg(e))
+
+    @staticmethod
+    def _event_msg(e: Event) -> PickEvent:
+        m = PickEvent()
+        m.header.stamp = _stamp(e.stamp)
+        m.header.frame_id = FRAME
+        m.object_id = e.object_id
+        m.outcome = OUTCOME[e.state]
+        m.outcome_name = e.state.value
+        m.reason = e.reason
+        m.detection_time = _stamp(e.detection_time)
+        m.planned_pick_time = _stamp(e.planned_pick_time)
+        m.pick_position.x, m.pick_position.y, m.pick_position.z = (
+            float(v) for v in e.pick_position
+        )
+        m.interception_error = math.nan
+        m.cycle_time = e.cycle_time
+        return m
+
+    def _diagnostics(self) -> None:
+        now = self.now()
+        with self.lock:
+            core = self.core
+            pt = np.array(core.planning_times[-500:]) * 1e3
+            recent = [t for t in self.picked_times if now - t <= 60.0]
+            span = min(60.0, now - self.picked_times[0]) if self.picked_times else 0.0
+            values = {
+                "queue_length": str(core.pending()),
+                "in_flight": str(len(core.in_flight)),
+                "planning_ms_p50": f"{np.percentile(pt, 50):.2f}" if pt.size else "nan",
+                "planning_ms_p99": f"{np.percentile(pt, 99):.2f}" if pt.size else "nan",
+                "belt_state_age_ms": f"{core.belt.age(now) * 1e3:.1f}",
+                "picks_per_minute": f"{len(recent) / span * 60:.1f}" if span > 1 else "0",
+                "seen": str(core.ledger.seen),
+                **{s.value: str(core.ledger.outcomes[s]) for s in State if s in OUTCOME},
+                "balanced": str(core.ledger.balanced(core.pending())),
+                "recovering": str(core.recovering),
+            }
+        st = DiagnosticStatus(name="par4_planner: picking", hardware_id="par4")
+        st.level = DiagnosticStatus.OK
+        st.message = f"{values['picks_per_minute']} picks/min, queue {values['queue_length']}"
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run par4_driver planner``."""
+    run_node(PlannerNode, args, make_executor=lambda: MultiThreadedExecutor(num_threads=4))
+
+
+if __name__ == "__main__":
+    main()
