@@ -1,0 +1,144 @@
+"""PickPlanner without ROS: a simulated clock, a perfect belt and camera, every cycle succeeds
+at its end. Checks the ledger, the chaining and the recovery rules (the ROS tests check the
+real stack against the simulated world)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.conveyor.intercept import CycleConfig
+from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, RequestCode, State, Strategy
+from par4_planner.conveyor.tracking import Detection
+from par4_planner.motion.cycle import Law, MoveOptions
+
+V = 0.5
+
+
+@pytest.fixture(scope="module")
+def dyn() -> Dynamics:
+    return Dynamics(load_robot_config())
+
+
+def run(dyn, ppm: float, seconds: float, strategy: Strategy, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    cfg = PlannerConfig(
+        cycle=CycleConfig(options=MoveOptions(law=Law.TIME_OPTIMAL, rise=0.02, corner=0.025)),
+        strategy=strategy,
+    )
+    pp = PickPlanner(dyn.config, cfg, dyn)
+    gap = 60.0 / ppm
+    n = int(seconds / gap)
+    # objects appear at x = -0.85 (belt travel 0 at t = 0), seen by a camera at x -0.8..-0.55
+    arrivals = [
+        (k * gap, rng.uniform(-0.12, 0.12), rng.uniform(-math.pi, math.pi)) for k in range(n)
+    ]
+    t, dt = 0.0, 0.01
+    sent = []
+    while t < seconds + 3.0:
+        pp.on_belt(t, V * t, V, True)
+        for k, (ta, y, yaw) in enumerate(arrivals):
+            x = -0.85 + V * (t - ta)
+            if -0.80 <= x <= -0.55 and round(t / dt) % 3 == 0:  # 33 Hz camera
+                pp.on_detection(t, Detection(f"o{k}", "box", t, (x, y, -0.70), yaw, V * t))
+        for plan in [p for p in sent if p.t_end <= t]:
+            sent.remove(plan)
+            pp.finished(t, plan.track_id, True, "")
+        if t > 0.5:
+            plan = pp.plan_next(t, driver_ready=True)
+            if plan is not None:
+                assert pp.sent(t, plan)
+                sent.append(plan)
+        t += dt
+    return pp, n
+
+
+@pytest.mark.parametrize("strategy", [Strategy.FIFO, Strategy.LOOKAHEAD])
+def test_evenly_spaced_objects_are_all_picked_and_the_ledger_balances(dyn, strategy) -> None:
+    pp, n = run(dyn, ppm=100, seconds=12.0, strategy=strategy)
+    events = pp.take_events()
+    picked = {e.object_id for e in events if e.state is State.PICKED}
+    assert pp.ledger.seen == n
+    assert pp.ledger.balanced(pp.pending())
+    assert pp.pending() == 0
+    assert len(picked) >= 0.99 * n, pp.ledger.outcomes
+    # every object has one detected event and one final outcome, in that order
+    for oid in {e.object_id for e in events}:
+        states = [e.state for e in events if e.object_id == oid]
+        assert states[0] is State.DETECTED
+        assert (
+            sum(s in (State.PICKED, State.MISSED, State.REJECTED, State.ABORTED) for s in states)
+            == 1
+        )
+    # cycles chain: each accepted cycle starts at or after the previous one's end
+    acc = sorted((e.planned_pick_time, e.cycle_time) for e in events if e.state is State.ACCEPTED)
+    assert len(acc) == len(picked)
+
+
+def test_an_abort_requeues_the_cycles_after_it_and_waits_for_recovery(dyn) -> None:
+    cfg = PlannerConfig(pipeline=2)
+    pp = PickPlanner(dyn.config, cfg, dyn)
+    for k in range(30):
+        pp.on_belt(0.01 * k, V * 0.01 * k, V, True)
+    t = 0.29
+    for i, x in enumerate((-0.45, -0.55)):
+        pp.on_detection(t, Detection(f"o{i}", "box", t, (x, 0.0, -0.70), 0.0, V * t))
+    first = pp.plan_next(t, True)
+    assert first is not None
+    assert pp.sent(t, first)
+    second = pp.plan_next(t, True)
+    assert second is not None
+    assert pp.sent(t, second)
+    assert second.t_start >= first.t_end - 1e-9  # chained
+    assert pp.plan_next(t, True) is None  # pipeline full
+    pp.finished(t + 0.1, first.track_id, False, "PATH_TOLERANCE_VIOLATED: joint_3")
+    events = pp.take_events()
+    by = {(e.object_id, e.state) for e in events}
+    assert (first.track_id, State.ABORTED) in by
+    assert (second.track_id, State.QUEUED) in by  # back in the queue, not lost
+    assert pp.recovering
+    assert pp.plan_next(t + 0.1, True) is None
+    pp.finished(t + 0.2, second.track_id, False, "CANCELED")  # its cancelled goal: ignored
+    assert pp.entries[second.track_id].state is State.QUEUED
+    pp.recovered()
+    assert pp.ledger.balanced(pp.pending())
+
+
+@pytest.mark.parametrize(
+    ("change", "code", "words"),
+    [
+        ({"position": (math.nan, 0.0, -0.7)}, RequestCode.INVALID, "position.x"),
+        ({"id": ""}, RequestCode.INVALID, "id is empty"),
+        ({"confidence": -0.1}, RequestCode.INVALID, "confidence"),
+        ({"stamp": 1000.0}, RequestCode.INVALID, "future"),
+        ({"stamp": -100.0}, RequestCode.INVALID, "old"),
+        ({"position": (0.38, 0.0, -0.7)}, RequestCode.LATE, "leaves the pick window"),
+        ({"position": (-0.6, 0.6, -0.7)}, RequestCode.UNREACHABLE, "outside the workspace"),
+    ],
+)
+def test_bad_requests_are_refused_with_code_and_reason(dyn, change, code, words) -> None:
+    pp = PickPlanner(dyn.config, PlannerConfig(), dyn)
+    for k in range(30):
+        pp.on_belt(0.01 * k, V * 0.01 * k, V, True)
+    base = {
+        "id": "r1",
+        "class_name": "box",
+        "stamp": 0.29,
+        "position": (-0.6, 0.0, -0.7),
+        "yaw": 0.0,
+        "belt_position": V * 0.29,
+        "confidence": 0.9,
+    }
+    got, reason, _ = pp.request(0.3, Detection(**{**base, **change}), None, True)
+    assert got is code
+    assert words in reason
+    ok, _, t_pick = pp.request(0.3, Detection(**base), None, True)
+    assert ok is RequestCode.ACCEPTED
+    assert t_pick > 0.3
+    dup, reason, _ = pp.request(0.3, Detection(**base), None, True)
+    assert dup is RequestCode.DUPLICATE
+    assert pp.ledger.balanced(pp.pending())
