@@ -29,6 +29,7 @@ setup(
             "driver = par4_driver.ros.nodes.driver:main",
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
+            "conveyor_sim = par4_planner.ros.conveyor_sim:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

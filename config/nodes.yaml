@@ -58,3 +58,59 @@ par4_state:
     seed_speed_limit: 0.0            # [rad/s] a joint state implying a faster joint move than this
                                      # since the last one (a jump: restart, glitch, bag loop) is
                                      # solved cold, not from the last pose; 0 = 1.5 x velocity_max
+par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt, encoder, camera and
+  ros__parameters:                   # the judge of every pick (conveyor_sim/outcomes)
+    # Frame par4_base (z up: the robot hangs, z < 0 is down). Along-belt coordinate u [m] along
+    # belt_direction (u = x by default), lateral coordinate along e_z x direction (y by default).
+    robot_config: ""                 # robot YAML for the DGM of the measured joints; "" = installed
+    joint_names: [joint_1, joint_2, joint_3, joint_4]  # joint_states names of chains 1..4
+    frame_id: par4_base
+    seed: 1                          # seed of every random draw (arrivals, camera noise, misses)
+    update_rate: 200.0               # world tick [Hz]: frames are published on the first tick
+                                     # at or after capture + image_latency
+    # belt and encoder
+    belt_speed: 0.5                  # [m/s] along belt_direction; LIVE (ros2 param set): 0 stops
+                                     # the belt, < 0 runs it backwards
+    belt_direction: [1.0, 0.0, 0.0]  # unit vector of belt motion, horizontal
+    belt_centre: 0.0                 # lateral offset of the belt's centre line [m]
+    grasp_height: -0.70              # z of the objects' grasp points [m]
+    encoder_rate: 100.0              # conveyor/state [Hz]
+    encoder_resolution: 0.0          # [m/count]; the position is quantised to it (0 = exact)
+    encoder_rollover: 0.0            # the published position wraps modulo this [m] (0 = never)
+    # arrivals (the feeder is interlocked with the belt: no arrivals while stopped or reversed)
+    appear_at: -0.85                 # u where objects are put on the belt [m]
+    world_end: 0.60                  # u where an unpicked object leaves the world: PASSED [m]
+    lateral_spread: 0.12             # lateral position uniform in +- this [m]
+    arrival: regular                 # regular (first one at start-up) | poisson
+    arrival_rate: 120.0              # mean rate [objects per minute]
+    max_objects: 0                   # stop after this many arrivals (0 = no limit)
+    duration: 0.0                    # no arrival after this long [s] of a running belt (0 = no limit)
+    class_name: box                  # class of the objects (yaw uniform in (-180, 180] deg)
+    symmetry_deg: 90.0               # rotational symmetry of the class: a grasp yaw is right
+                                     # modulo this (360 = none)
+    # camera (vision/objects: stamped with the capture time, published at capture + latency)
+    camera_rate: 30.0                # [Hz]
+    camera_fov: [-0.80, -0.55]       # u range seen [m]
+    image_latency: 0.030             # [s]
+    position_noise: 0.0005           # detection noise std on x and y [m]
+    yaw_noise_deg: 0.5               # detection noise std on yaw [deg]
+    missed_frame_probability: 0.0    # a whole frame is lost
+    id_change_probability: 0.0       # per object and frame: the tracker id changes
+    report_velocity: false           # detections carry the belt velocity (false: NaN = "use the
+                                     # belt's", as a tracker that leaves it to the encoder)
+    tracker: publish                 # publish: vision/objects | request: call request_pick instead
+    request_after_frames: 3          # request mode: ask once per tracker id after this many frames
+    place_yaw_deg: .nan              # request mode: place yaw [deg] sent; NaN = keep the pick yaw
+    # grasp physics (judged on the true object motion and the measured joints through the DGM)
+    vacuum_output: vacuum            # digital_outputs name of the suction cup
+    grasp_position_tolerance: 0.005  # |tool - object| (3-D) [m] within which the vacuum grasps
+    grasp_velocity_tolerance: 0.05   # |tool velocity - object velocity| [m/s]
+    grasp_yaw_tolerance_deg: 5.0     # yaw error modulo symmetry_deg [deg]
+    grasp_near: 0.030                # a closing within this [m] of an object but outside the
+                                     # tolerances is its FAILED_GRASP (it stays on the belt)
+    place_position: [0.0, 0.30, -0.65]  # place station [m]: a release within place_tolerance
+    place_tolerance: 0.020           # of it is PLACED, elsewhere DROPPED [m]
+    joint_history: 2.0               # joint states kept [s]
+    grasp_wait: 0.1                  # a vacuum switch waits this long [s] for a joint state at or
+                                     # after its stamp, then extrapolates from the newest one
+    max_joint_gap: 0.02              # largest joint_states gap interpolated / extrapolated [s]

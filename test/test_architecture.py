@@ -37,7 +37,12 @@ ALLOWED: dict[str, set[str]] = {
     "par4_planner.motion": {"par4_driver.model", "par4_driver.control.moves"},
     "par4_planner.conveyor": {"par4_driver.model", "par4_planner.motion"},
     "par4_planner.bags": set(),
-    "par4_planner.ros": {"par4_driver.model", "par4_driver.ros", "par4_planner.motion"},
+    "par4_planner.ros": {
+        "par4_driver.model",
+        "par4_driver.ros",
+        "par4_planner.motion",
+        "par4_planner.conveyor",
+    },
     "par4_planner.tools": {
         "par4_driver.model",
         "par4_driver.control",
