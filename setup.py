@@ -30,6 +30,7 @@ setup(
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
             "planner = par4_planner.ros.planner_node:main",
+            "conveyor_sim = par4_planner.ros.conveyor_sim:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [
