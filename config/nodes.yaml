@@ -84,8 +84,11 @@ par4_planner:
     max_detection_age: 2.0           # older detections (capture stamp) are refused [s]
     min_confidence: 0.5              # detections below are not objects
     queue_size: 50                   # objects waiting at most (beyond: rejected, queue full)
-    pipeline: 2                      # cycles with the driver at once (<= its queue_depth + 1)
-    send_margin: 0.06                # a cycle starts at least this long after it is sent [s]
+    pipeline: 3                      # cycles with the driver at once (<= its queue_depth + 1)
+    send_margin: 0.12                # a cycle starts at least this long after it is sent [s]
+                                     # (the driver validates it first: 20-100 ms here)
+    start_tolerance: 0.002           # the driver may start a cycle this late at most [s]; later it
+                                     # refuses it (LATE_START) and the object is planned again
     diagnostics_rate: 1.0            # [Hz]
 par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt, encoder, camera and
   ros__parameters:                   # the judge of every pick (conveyor_sim/outcomes)

@@ -432,6 +432,13 @@ class Controller:
             # skipped its beginning, a jump from the robot at rest (DISCONTINUOUS_START: the
             # bench's back-to-back cycles, whose next goal was sent a few ms too late).
             plan.start = now
+        slip = plan.start - goal.stamp
+        if not plan.start_now and slip > plan.start_tolerance + 1e-9:
+            raise GoalRejected(
+                ResultCode.LATE_START,
+                f"its start would fall {slip * 1e3:.1f} ms after its stamp (start_time_tolerance "
+                f"{plan.start_tolerance * 1e3:.1f} ms): a time-bound motion is not run late",
+            )
         if moving and ended and self._continues(plan, now):
             # A hand-over: the running trajectory ended where this one begins, and this one
             # starts now (a period or a late period after its stamp). No correction to fade,

@@ -54,6 +54,7 @@ class ResultCode(IntEnum):
     PREEMPTED = -11
     CANCELED = -12
     STOPPED = -13
+    LATE_START = -14
 
 
 class GoalRejected(Par4Error):  # noqa: N818 - names the outcome, as the result codes do
@@ -86,6 +87,7 @@ class JointTrajectoryPlan:
         start: monotonic start time [s] (header.stamp, or now).
         start_now: the goal had no stamp; the controller sets ``start`` when it accepts it.
         path_tolerance, goal_tolerance: per joint [rad]; goal_time_tolerance [s].
+        start_tolerance: the most the start may slip past the stamp [s] (inf: no bound).
         lead: the move from the robot's state to the first point when t[0] > 0 (a two-point
             plan on [0, t[0]], set by ``set_lead_in`` at activation; O(1), the knots stay).
         checked: ``MotionChecker.check_plan`` passed (the controller checks unchecked plans).
@@ -102,6 +104,7 @@ class JointTrajectoryPlan:
     path_tolerance: F64 = field(default_factory=lambda: np.full(4, 0.05))
     goal_tolerance: F64 = field(default_factory=lambda: np.full(4, 0.005))
     goal_time_tolerance: float = 0.5
+    start_tolerance: float = math.inf  # how far ``start`` may slip past the stamp [s]
     lead: JointTrajectoryPlan | None = None
     checked: bool = False
     _coef: tuple | None = field(default=None, init=False, repr=False, compare=False)

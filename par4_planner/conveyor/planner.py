@@ -117,7 +117,8 @@ class PlannerConfig:
         queue_size: objects waiting at most (beyond: rejected, QUEUE_FULL).
         pipeline: cycles with the driver at once (≤ the driver's queue_depth + 1).
         send_margin: a cycle's start must be at least this long after it is sent [s] (the
-            driver validates a goal before accepting it: ~20 ms for a 400-point cycle here).
+            driver validates a goal before accepting it: ~20-30 ms for a 400-point cycle
+            here, and up to 100 ms for the first goals and under load).
         min_confidence: detections below are ignored (not objects).
     """
 
@@ -127,8 +128,8 @@ class PlannerConfig:
     strategy: Strategy = Strategy.LOOKAHEAD
     lookahead: int = 4
     queue_size: int = 50
-    pipeline: int = 2
-    send_margin: float = 0.06
+    pipeline: int = 3
+    send_margin: float = 0.12
     min_confidence: float = 0.5
 
     def __post_init__(self) -> None:
@@ -312,12 +313,19 @@ class PickPlanner:
 
     # ---- planning ----------------------------------------------------------------------
 
+    def planning_estimate(self) -> float:
+        """How long planning a cycle takes here [s]: the 90th percentile of the last 50 (0.2 s
+        before any)."""
+        recent = self.planning_times[-50:]
+        return float(np.percentile(recent, 90)) if len(recent) >= 5 else 0.2
+
     def t_ready(self, now: float) -> float:
-        """When the robot is free for the next cycle (at rest at the place station)."""
-        t = now + self.config.send_margin
-        if self.in_flight:
-            t = max(t, self.in_flight[-1].t_end)
-        return t
+        """When the robot is free for the next cycle (at rest at the place station), and a
+        cycle planned from now can still be sent in time (planning time + send margin)."""
+        t = now + self.config.send_margin + self.planning_estimate()
+        # after every cycle with the driver (a cycle that was not run leaves a gap; the next
+        # one still starts after the last, never before: it would preempt it)
+        return max([t, *(c.t_end for c in self.in_flight)])
 
     def _backlog_end(self, now: float, v: float) -> float:
         """Estimated end of the queued work: in flight + the queue's cycle estimates."""
@@ -436,23 +444,31 @@ class PickPlanner:
         e = self.entries.get(plan.track_id)
         if e is None or e.state is not State.QUEUED or self.recovering:
             return False
-        if plan.t_start < now + 0.5 * self.config.send_margin:
+        if plan.t_start < now + self.config.send_margin:
             return False
-        if self.in_flight and plan.t_start < self.in_flight[-1].t_end - 1e-9:
+        if any(plan.t_start < c.t_end - 1e-9 for c in self.in_flight):
             return False
         e.plan = plan
         self.in_flight.append(plan)
         self._event(now, e, plan.track_id, State.ACCEPTED)
         return True
 
-    def finished(self, now: float, track_id: str, success: bool, reason: str) -> None:
-        """The driver's result for a cycle."""
+    def finished(
+        self, now: float, track_id: str, success: bool, reason: str, not_run: bool = False
+    ) -> None:
+        """The driver's result for a cycle. ``not_run``: the driver refused to start it (late
+        start): the robot did not move, so the chain holds and the object is queued again."""
         plan = next((c for c in self.in_flight if c.track_id == track_id), None)
         if plan is None and not success:
             return  # a cycle already cancelled and its object queued again
         if plan is not None:
             self.in_flight.remove(plan)
         e = self.entries.get(track_id)
+        if not_run and not success:
+            if e is not None:
+                e.plan = None
+                self._event(now, e, track_id, State.QUEUED, f"planned again: {reason}")
+            return
         if success:
             if e is not None:
                 self._event(now, e, track_id, State.PICKED)

@@ -3,11 +3,13 @@
 A detection gives an object's grasp point p_c at its image capture time t_c and, when the
 camera latched it, the belt travel b_c at that instant (else the belt estimator's travel at
 t_c). In belt coordinates the object sits at r = p_c − d·b_c (d: belt direction), which does
-not change while it rides the belt; at any time t it is at p(t) = r + d·b(t).
+not change while it rides the belt; at any time t it is at p(t) = r + d·b(t). A track's r is the
+mean over its recent detections (the detection noise averages out).
 
 The same object seen in many frames is one track: matched by the tracker's id, or, when the
 id is new (absent, or changed by the tracker), by distance in belt coordinates within
-``merge_distance``. A track keeps the freshest detection (the newest capture).
+``merge_distance``. A track keeps the freshest detection (the newest capture) for its stamp,
+yaw and class.
 """
 
 from __future__ import annotations
@@ -86,6 +88,7 @@ class Track:
     first_seen: float  # [s] capture stamp of the first detection
     frames: int = 1
     aliases: set[str] = field(default_factory=set)
+    samples: list[np.ndarray] = field(default_factory=list)  # belt-frame positions averaged
 
     def position(self, belt: BeltEstimator, t: float) -> np.ndarray:
         """Predicted grasp point at time ``t`` [m], par4_base."""
@@ -107,6 +110,9 @@ class TrackerConfig:
 
 class Tracker:
     """Tracks by id and by position; ``update`` returns the tracks that are new."""
+
+    #: detections averaged into a track's belt-frame position
+    MEAN_OF = 20
 
     def __init__(self, belt: BeltEstimator, config: TrackerConfig = TrackerConfig()) -> None:
         self.belt = belt
@@ -146,7 +152,7 @@ class Tracker:
             if not tid:
                 self._anon += 1
                 tid = f"anon-{self._anon}"
-            tr = Track(tid, det, r, det.stamp)
+            tr = Track(tid, det, r, det.stamp, samples=[r])
             self.tracks[tid] = tr
             self._alias[tid] = tid
             return tr, True
@@ -154,8 +160,15 @@ class Tracker:
         if det.id and det.id not in self._alias:
             self._alias[det.id] = tr.id
             tr.aliases.add(det.id)
-        if det.stamp >= tr.detection.stamp:  # keep the freshest estimate
-            tr.detection, tr.r = det, r
+        if det.stamp >= tr.detection.stamp:  # the freshest detection (yaw, class, stamp)
+            tr.detection = det
+        # the belt-frame position does not change while the object rides the belt: the mean of
+        # the last MEAN_OF detections (noise / √n; a detection far off restarts it: slipped)
+        if np.linalg.norm((r - tr.r)[:2]) > self.config.merge_distance:
+            tr.samples = [r]
+        else:
+            tr.samples = [*tr.samples[-(self.MEAN_OF - 1) :], r]
+        tr.r = np.mean(tr.samples, axis=0)
         return tr, False
 
     def remove(self, tid: str) -> None:

@@ -34,7 +34,7 @@ from geometry_msgs.msg import Point, Vector3
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from par4_driver.errors import ConfigError
@@ -140,9 +140,18 @@ class ConveyorSimNode(Node):
         else:
             self.client = self.create_client(RequestPick, "request_pick")
         # best effort matches the driver's reliable publisher and never slows it down; a lost
-        # sample is interpolated over (the history keeps every one that arrives)
+        # sample is interpolated over (the history keeps every one that arrives). Depth 500:
+        # sensor-data QoS keeps 5, and a world whose executor lagged 20 ms (a loaded machine)
+        # lost the samples around a grasp and could not judge it
         self.create_subscription(
-            JointState, "joint_states", self._on_joints, qos_profile_sensor_data
+            JointState,
+            "joint_states",
+            self._on_joints,
+            QoSProfile(
+                depth=500,
+                reliability=ReliabilityPolicy.BEST_EFFORT,
+                history=HistoryPolicy.KEEP_LAST,
+            ),
         )
         self.create_subscription(OutputSwitch, "digital_outputs", self._on_output, RELIABLE)
         self.create_timer(1.0 / rates["update_rate"], self._tick)

@@ -106,8 +106,9 @@ PARAMS = {
     "max_detection_age": 2.0,
     "min_confidence": 0.5,
     "queue_size": 50,
-    "pipeline": 2,
-    "send_margin": 0.06,
+    "pipeline": 3,
+    "send_margin": 0.12,
+    "start_tolerance": 0.002,
     "diagnostics_rate": 1.0,
 }
 
@@ -163,26 +164,31 @@ class PlannerNode(Node):
             send_margin=float(p["send_margin"]),
             min_confidence=float(p["min_confidence"]),
         )
+        self.start_tolerance = float(p["start_tolerance"])
         self.core = PickPlanner(self.robot, self.config, self.dyn)
+        self.core.recovering = True  # cycles start at the place station: go there first
         self.core.cycles.move_estimate(np.zeros(3))  # the duration table, before any request
         self.lock = threading.Lock()
         self.q_measured: np.ndarray | None = None
         self.goals: dict[str, object] = {}  # track id -> goal handle
         self.picked_times: list[float] = []
+        self.late_starts = 0
         self.last_planning_ms = math.nan
 
-        inputs = ReentrantCallbackGroup()
+        inputs = ReentrantCallbackGroup()  # services, action client, diagnostics
+        # topics in arrival order, one at a time (the belt filter needs its samples in order)
+        topics = MutuallyExclusiveCallbackGroup()
         deep = QoSProfile(
             depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
         )
         self.create_subscription(
-            TrackedObjectArray, "vision/objects", self._on_objects, deep, callback_group=inputs
+            TrackedObjectArray, "vision/objects", self._on_objects, deep, callback_group=topics
         )
         self.create_subscription(
-            ConveyorState, "conveyor/state", self._on_belt, deep, callback_group=inputs
+            ConveyorState, "conveyor/state", self._on_belt, deep, callback_group=topics
         )
         self.create_subscription(
-            JointState, "joint_states", self._on_js, qos_profile_sensor_data, callback_group=inputs
+            JointState, "joint_states", self._on_js, qos_profile_sensor_data, callback_group=topics
         )
         self.pub_events = self.create_publisher(PickEvent, "pick_events", deep)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -320,6 +326,9 @@ class PlannerNode(Node):
             TimedOutput(time_from_start=seconds_to_duration(t), name=name, value=value)
             for t, name, value in plan.outputs
         ]
+        # a cycle started late meets the object late (0.5 m/s: 1 mm per 2 ms): the driver
+        # refuses to run it rather than slip it (LATE_START), and the object is planned again
+        goal.start_time_tolerance = seconds_to_duration(self.start_tolerance)
         fut = self.action.send_goal_async(goal)
         fut.add_done_callback(lambda f, tid=plan.track_id: self._on_goal_response(tid, f))
 
@@ -340,12 +349,17 @@ class PlannerNode(Node):
         self.goals.pop(track_id, None)
         res = fut.result().result
         ok = res.error_code == ResultCode.SUCCESSFUL
+        late = res.error_code == ResultCode.LATE_START
         reason = "" if ok else f"{ResultCode(res.error_code).name}: {res.error_string}"
         now = self.now()
         with self.lock:
             if ok:
                 self.picked_times.append(now)
-            self.core.finished(now, track_id, ok, reason)
+            self.core.finished(now, track_id, ok, reason, not_run=late)
+        if late:
+            self.late_starts += 1
+            self.get_logger().warning(f"cycle for {track_id!r} not run: {reason}")
+            return
         if not ok:
             self.get_logger().warning(f"cycle for {track_id!r} ended: {reason}")
             self._cancel_later(track_id)
@@ -509,6 +523,7 @@ class PlannerNode(Node):
                 **{s.value: str(core.ledger.outcomes[s]) for s in State if s in OUTCOME},
                 "balanced": str(core.ledger.balanced(core.pending())),
                 "recovering": str(core.recovering),
+                "late_starts": str(self.late_starts),
             }
         st = DiagnosticStatus(name="par4_planner: picking", hardware_id="par4")
         st.level = DiagnosticStatus.OK

@@ -117,9 +117,11 @@ def test_tracks_merge_by_id_and_by_belt_position_and_keep_the_freshest() -> None
     assert not new_d
     assert new_e
     assert e is not a
-    # prediction: detected position + belt travel since capture
+    # prediction: detected position + belt travel since capture, averaged over the 4
+    # detections merged (belt frame: x - travel at capture)
+    r = np.mean([-0.70 - 0.05, -0.649 - 0.10, -0.625 - 0.125, -0.62 - 0.125])
     p = a.position(belt, 100.45)
-    assert p[0] == pytest.approx(-0.625 + 0.005 + V * 0.20, abs=1e-9)
+    assert p[0] == pytest.approx(r + V * 0.45, abs=1e-9)
     # a finished object's id is not a new object
     tr.remove(a.id)
     again, new_again = tr.update(det("a2", 100.28, -0.61, belt_pos=0.14))

@@ -526,3 +526,37 @@ def test_a_chain_survives_a_slow_client_and_late_periods(dyn, seed) -> None:
     done = [g for g in goals if g.done.is_set()]
     assert len(done) > 40
     assert [g.message for g in done if g.code is not ResultCode.SUCCESSFUL] == []
+
+
+def test_a_time_bound_goal_is_not_run_late_and_the_robot_stays(dyn) -> None:
+    """A conveyor cycle that would start after its start_tolerance (a late arrival, or a late
+    period at a queued start) ends LATE_START without moving the robot; the next goal of
+    the chain, which begins where the robot still is, runs at its own stamp."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    # 1. arriving 10 ms after its stamp, 4 ms allowed: refused at once, the robot holds
+    late = plan_of(ctl, go.samples, t - 0.01)
+    late.start_tolerance = 0.004
+    with pytest.raises(GoalRejected) as err:
+        ctl.submit(late, t)
+    assert err.value.code is ResultCode.LATE_START
+    assert "start_time_tolerance" in str(err.value)
+    # 2. queued behind a running goal, then a period 30 ms late at its start: aborted when
+    # due, the robot stays where the running goal ended; the goal after it (which begins
+    # there too) starts on its stamp
+    g0 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    t1 = start + go.duration
+    g1 = ctl.submit(replace(plan_of(ctl, back.samples, t1), start_tolerance=0.004), t)
+    g2 = ctl.submit(plan_of(ctl, back.samples, t1 + 0.1), t)
+    t = run(ctl, t, t1 - DT, log)
+    t = t1 + 0.03
+    ctl.step(t)
+    assert g0.status is GoalStatus.SUCCEEDED, g0.message
+    assert g1.status is GoalStatus.ABORTED
+    assert g1.code is ResultCode.LATE_START
+    at_place = ctl.desired[0].copy()
+    np.testing.assert_allclose(at_place, go.samples.q[-1], atol=1e-9)
+    t = run(ctl, t, t1 + 0.1 - DT, log)
+    np.testing.assert_allclose(ctl.desired[0], at_place, atol=1e-12)  # not moved meanwhile
+    t = run(ctl, t, t1 + 0.1 + back.duration + 0.05, log)
+    assert g2.status is GoalStatus.SUCCEEDED, g2.message
+    assert g2.started_at == pytest.approx(t1 + 0.1, abs=DT)

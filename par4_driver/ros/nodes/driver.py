@@ -391,6 +391,12 @@ class DriverNode(LifecycleNode):
             gtt = duration_to_seconds(request.goal_time_tolerance)
             check_tolerances(plan.path_tolerance, plan.goal_tolerance, gtt)
             plan.goal_time_tolerance = gtt if gtt > 0 else p.goal_time_tolerance
+            stt = duration_to_seconds(request.start_time_tolerance)
+            if not (math.isfinite(stt) and stt >= 0):
+                raise GoalRejected(
+                    ResultCode.INVALID_GOAL, f"start_time_tolerance {stt} s must be >= 0"
+                )
+            plan.start_tolerance = stt if stt > 0 else math.inf
         else:
             plan.path_tolerance = np.full(4, p.path_tolerance)
             plan.goal_tolerance = np.full(4, p.goal_tolerance)
