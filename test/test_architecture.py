@@ -39,6 +39,7 @@ ALLOWED: dict[str, set[str]] = {
     "par4_planner.bags": set(),
     "par4_planner.ros": {
         "par4_driver.model",
+        "par4_driver.control.execution",  # the driver's result codes (its action interface)
         "par4_driver.ros",
         "par4_planner.motion",
         "par4_planner.conveyor",
