@@ -167,6 +167,9 @@ class CyclePlanner:
     """Plans cycles for tracks; keeps a duration model for estimates (scheduling, requests)."""
 
     MAX_ITERATIONS = 8
+    #: an approach that would start up to this far (belt travel [m]) before the robot is free
+    #: meets the object later instead, its end point shifted with the belt (no new plan)
+    MAX_SHIFT = 3e-3
 
     def __init__(
         self, robot: RobotConfig, config: CycleConfig = CycleConfig(), dynamics=None
@@ -288,7 +291,14 @@ class CyclePlanner:
             approach = self._move(self.place, np.r_[p, yaw], end_velocity=vel, hint=hint)
             start = t_pick - approach.duration
             if start < t_ready - 1e-9:
-                t_pick += t_ready - start
+                late = t_ready - start
+                if v * late <= self.MAX_SHIFT:
+                    # meet the object `late` seconds later, where it will be then: the approach
+                    # keeps its duration and law, its end moves with the belt (blended in)
+                    approach.correction = approach.correction + vel * late
+                    t_pick += late
+                    break
+                t_pick += late
                 continue
             slack = start - t_ready
             if slack > c.idle_tolerance and t_pick > t_in + 1e-9 and lowered < 3:

@@ -389,6 +389,22 @@ class PickPlanner:
                 best, best_key = list(perm), key
         return best + by_deadline[len(head) :]
 
+    #: a cycle without a result this long after its planned end is given up [s]
+    RESULT_TIMEOUT = 3.0
+
+    def overdue(self, now: float) -> list[str]:
+        """Cycles whose result never came (a lost response): their objects end ABORTED; the
+        robot's position is unknown, so it recovers first. Returns their ids."""
+        late = [c for c in self.in_flight if now > c.t_end + self.RESULT_TIMEOUT]
+        for c in late:
+            self.finished(
+                now,
+                c.track_id,
+                False,
+                f"no result from the driver {self.RESULT_TIMEOUT:.0f} s after the cycle's end",
+            )
+        return [c.track_id for c in late]
+
     def candidates(self, now: float, driver_ready: bool) -> Candidates | None:
         """What to plan next, in order, when the pipeline has room (None: nothing now).
 

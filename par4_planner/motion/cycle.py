@@ -255,7 +255,7 @@ def plan_trajectory(
         # the duration is not a smooth function of the end point (the law's grid): what the
         # iteration leaves (< DRIFT_TOLERANCE, or after it the last residual, sub-mm) is
         # blended in with zero speed and acceleration at both ends, so the end is exact
-        if np.linalg.norm(miss) > 1e-3:
+        if np.linalg.norm(miss) > 2 * DRIFT_TOLERANCE:
             raise PlanningError(
                 f"drifting move: the end point did not converge to the goal "
                 f"({np.linalg.norm(miss) * 1e3:.3f} mm off after 4 plans)"
@@ -266,8 +266,9 @@ def plan_trajectory(
 
 
 #: a drifting move's end point is re-planned until this close to its goal [m], then the
-#: residual is blended in (``plan_trajectory``)
-DRIFT_TOLERANCE = 2e-4
+#: residual is blended in (``plan_trajectory``): r blended over a move of T adds at most
+#: 5.8 r / T² of acceleration (3 mm over 0.15 s: 0.8 m/s², against the 150 of the law)
+DRIFT_TOLERANCE = 3e-3
 
 
 def _velocity(name: str, v: ArrayLike | None) -> np.ndarray:

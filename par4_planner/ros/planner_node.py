@@ -173,6 +173,7 @@ class PlannerNode(Node):
         self.goals: dict[str, object] = {}  # track id -> goal handle
         self.picked_times: list[float] = []
         self.late_starts = 0
+        self.leads: list[float] = []  # how long before its start each cycle was sent [s]
         self.last_planning_ms = math.nan
 
         inputs = ReentrantCallbackGroup()  # services, action client, diagnostics
@@ -281,6 +282,9 @@ class PlannerNode(Node):
         with self.lock:
             if not ready and self.core.in_flight:
                 self.core.driver_lost(now, "the driver's execute_trajectory went away")
+            for tid in self.core.overdue(now):
+                self.get_logger().error(f"cycle for {tid!r}: no result from the driver")
+                self.goals.pop(tid, None)
             c = None if self.core.recovering else self.core.candidates(now, ready)
         self._publish_events()
         if self.core.recovering and ready:
@@ -329,6 +333,9 @@ class PlannerNode(Node):
         # a cycle started late meets the object late (0.5 m/s: 1 mm per 2 ms): the driver
         # refuses to run it rather than slip it (LATE_START), and the object is planned again
         goal.start_time_tolerance = seconds_to_duration(self.start_tolerance)
+        lead = plan.t_start - self.now()
+        self.get_logger().debug(f"cycle {plan.track_id}: sent {lead * 1e3:.0f} ms ahead")
+        self.leads.append(lead)
         fut = self.action.send_goal_async(goal)
         fut.add_done_callback(lambda f, tid=plan.track_id: self._on_goal_response(tid, f))
 
@@ -524,6 +531,9 @@ class PlannerNode(Node):
                 "balanced": str(core.ledger.balanced(core.pending())),
                 "recovering": str(core.recovering),
                 "late_starts": str(self.late_starts),
+                "sent_ahead_ms_min": f"{min(self.leads[-100:]) * 1e3:.0f}"
+                if self.leads
+                else "nan",
             }
         st = DiagnosticStatus(name="par4_planner: picking", hardware_id="par4")
         st.level = DiagnosticStatus.OK

@@ -1,0 +1,291 @@
+"""Conveyor benchmark: the whole stack picking from the simulated belt, judged by the world.
+
+Each row runs the installed ``driver`` (mock), ``planner`` and ``conveyor_sim`` as separate
+processes (as a user starts them), starts the belt once they have discovered each other, runs
+for ``--seconds`` of arrivals and collects ``pick_events`` (the planner's ledger) and
+``conveyor_sim/outcomes`` (the world's verdict: the truth). Rows give, per arrival rate,
+arrival process, strategy and mock fidelity: objects, % placed by the world's verdict,
+picks/min placed, the planner's claims that the world contradicts, the true interception
+error at the grasp (p50 / p99 / max), the planning time per cycle (p50 / p99) and the cycles
+not run because they would have started late.
+
+Beside them, from the same arrival schedules:
+- the **clairvoyant bound**: the planner's own scheduler given every arrival in advance
+  (exact positions, no camera, no ROS, every cycle succeeding at its planned end; lookahead 6),
+  the most this robot can pick with these cycle times — a yardstick, not a proven optimum;
+- the anchors: ABB IRB 360 FlexPicker 150 cycles/min (0.1 kg, 25/305/25 mm), the Par4
+  prototype's 4 Adept cycles/s (240 /min, thesis §4.3), and the capacity estimate of
+  MOTION.md (100 % up to 170 ppm evenly spaced; Poisson 99.5 % at 100 ppm, 94.4 % at 150).
+
+Usage: ``python bench/bench_conveyor.py [--seconds 20] [--rates 100,120,150] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import MultiThreadedExecutor
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import report
+
+from par4_driver.model.config import load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_msgs.msg import PickEvent, WorldOutcome
+from par4_planner.conveyor.intercept import CycleConfig
+from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, State, Strategy
+from par4_planner.conveyor.tracking import Detection
+from par4_planner.motion.cycle import Law, MoveOptions
+from par4_planner.ros.client import start_node, stop_node
+
+REPO = Path(__file__).resolve().parent.parent
+FINAL = {"picked", "missed", "rejected", "aborted"}
+
+
+def params(tmp: Path, fidelity: str, planner: dict, sim: dict) -> Path:
+    data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    d = data["par4_driver"]["ros__parameters"]
+    d["auto_start"] = True
+    d["hardware"]["fidelity"] = fidelity
+    data["par4_planner"]["ros__parameters"].update(planner)
+    w = data["par4_conveyor_sim"]["ros__parameters"]
+    w.update({"belt_speed": 0.0, **sim})
+    out = tmp / f"nodes_{time.monotonic_ns()}.yaml"
+    out.write_text(yaml.safe_dump(data))
+    return out
+
+
+class Listener:
+    """pick_events, conveyor_sim/outcomes and the planner's diagnostics, in a spinning node."""
+
+    def __init__(self) -> None:
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node("par4_bench_conveyor")
+        self.events: list[PickEvent] = []
+        self.outcomes: list[WorldOutcome] = []
+        self.diag: dict[str, str] = {}
+        self.node.create_subscription(PickEvent, "pick_events", self.events.append, 10000)
+        self.node.create_subscription(
+            WorldOutcome, "conveyor_sim/outcomes", self.outcomes.append, 10000
+        )
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+        self.ex = MultiThreadedExecutor(num_threads=2)
+        self.ex.add_node(self.node)
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.startswith("par4_planner"):
+                self.diag = {kv.key: kv.value for kv in st.values}
+
+    def start_belt(self, speed: float, timeout: float = 20.0) -> None:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end and not (
+            self.node.count_publishers("vision/objects")
+            and self.node.count_subscribers("vision/objects")
+        ):
+            time.sleep(0.05)
+        time.sleep(1.0)
+        cli = self.node.create_client(SetParameters, "par4_conveyor_sim/set_parameters")
+        if not cli.wait_for_service(timeout_sec=10):
+            raise RuntimeError("conveyor_sim parameters not reachable")
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=speed)
+        fut = cli.call_async(
+            SetParameters.Request(parameters=[Parameter(name="belt_speed", value=pv)])
+        )
+        while not fut.done():
+            time.sleep(0.01)
+
+    def close(self) -> None:
+        self.ex.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+
+
+def run_stack(
+    lis: Listener, fidelity: str, planner: dict, sim: dict, seconds: float, verbose: bool
+) -> dict:
+    """One row: the stack for ``seconds`` of arrivals; the world's and the planner's figures."""
+    rate = float(sim["arrival_rate"])
+    n = max(int(seconds * rate / 60.0), 1)
+    tmp = Path(tempfile.mkdtemp(prefix="par4_bench_conveyor_"))
+    pf = params(tmp, fidelity, planner, {**sim, "max_objects": n})
+    lis.events.clear()
+    lis.outcomes.clear()
+    procs = []
+    try:
+        procs.append(start_node("driver", pf, "active: control loop running"))
+        procs.append(start_node("planner", pf, "picking resumes", timeout=60))
+        procs.append(start_node("conveyor_sim", pf, "conveyor_sim ready"))
+        lis.start_belt(float(sim.get("belt_speed", 0.5)))
+        t_end = time.monotonic() + seconds + 30.0
+        while len({o.object_id for o in lis.outcomes}) < n and time.monotonic() < t_end:
+            time.sleep(0.1)
+        time.sleep(1.5)  # the planner's last events and a diagnostics message
+        diag = dict(lis.diag)
+    finally:
+        for p in reversed(procs):
+            stop_node(p)
+    world = {o.object_id: o for o in lis.outcomes}
+    final = {e.object_id: e for e in lis.events if e.outcome_name in FINAL}
+    placed = [o for o in world.values() if o.outcome_name == "placed"]
+    contradicted = [
+        oid
+        for oid, e in final.items()
+        if (e.outcome_name == "picked" and world.get(oid) is None)
+        or (e.outcome_name == "picked" and world[oid].outcome_name != "placed")
+    ]
+    err = np.array([o.interception_error for o in placed]) * 1e3
+    if verbose:
+        for oid, o in sorted(world.items()):
+            if o.outcome_name != "placed":
+                why = [e.reason for e in lis.events if e.object_id == oid and e.reason]
+                fin = final.get(oid)
+                print(
+                    f"  {oid}: world {o.outcome_name} ({o.reason}); planner "
+                    f"{fin.outcome_name if fin else None}: {why}"
+                )
+    span = n * 60.0 / rate
+    return {
+        "objects": n,
+        "judged": len(world),
+        "placed_pct": 100.0 * len(placed) / n,
+        "placed_per_min": len(placed) / span * 60.0,
+        "contradicted": len(contradicted),
+        "err_p50": float(np.percentile(err, 50)) if err.size else math.nan,
+        "err_p99": float(np.percentile(err, 99)) if err.size else math.nan,
+        "err_max": float(err.max()) if err.size else math.nan,
+        "plan_p50": float(diag.get("planning_ms_p50", "nan")),
+        "plan_p99": float(diag.get("planning_ms_p99", "nan")),
+        "late_starts": int(diag.get("late_starts", "0")),
+        "ledger_balanced": diag.get("balanced", "?"),
+    }
+
+
+def clairvoyant(dyn: Dynamics, law: Law, rate: float, arrival: str, seconds: float, seed: int):
+    """Percentage the planner's scheduler picks when it knows every arrival (no ROS)."""
+    rng = np.random.default_rng(seed)
+    n = max(int(seconds * rate / 60.0), 1)
+    gap = 60.0 / rate
+    if arrival == "poisson":
+        t_arr = np.cumsum(rng.exponential(gap, n)) - gap
+    else:
+        t_arr = np.arange(n) * gap
+    v = 0.5
+    cfg = PlannerConfig(
+        cycle=CycleConfig(options=MoveOptions(law=law, rise=0.02, corner=0.025)),
+        strategy=Strategy.LOOKAHEAD,
+        lookahead=6,
+        send_margin=0.0,
+    )
+    pp = PickPlanner(dyn.config, cfg, dyn)
+    pp.planning_times = [0.0] * 50  # no planning delay: the bound
+    t, dt = 0.0, 0.01
+    sent = []
+    seen: set[int] = set()
+    while t < t_arr[-1] + 4.0:
+        pp.on_belt(t, v * t, v, True)
+        for k, ta in enumerate(t_arr):
+            if k not in seen and ta <= t:
+                seen.add(k)
+                y, yaw = rng.uniform(-0.12, 0.12), rng.uniform(-math.pi, math.pi)
+                x = -0.85 + v * (t - ta)
+                pp.on_detection(t, Detection(f"o{k}", "box", t, (x, y, -0.70), yaw, v * t))
+        for plan in [p for p in sent if p.t_end <= t]:
+            sent.remove(plan)
+            pp.finished(t, plan.track_id, True, "")
+        plan = pp.plan_next(t, True)
+        if plan is not None and pp.sent(t, plan):
+            sent.append(plan)
+        pp.planning_times = [0.0] * 50
+        t += dt
+    picked = sum(1 for e in pp.take_events() if e.state is State.PICKED)
+    return 100.0 * picked / n
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=20.0, help="arrivals per row [s]")
+    ap.add_argument("--rates", default="100,120,150", help="arrival rates [ppm]")
+    ap.add_argument("--strategies", default="fifo,edf,lookahead")
+    ap.add_argument("--fidelities", default="servo,ideal")
+    ap.add_argument("--arrivals", default="regular,poisson")
+    ap.add_argument("--law", default="time_optimal")
+    ap.add_argument("--verbose", action="store_true", help="why each unplaced object failed")
+    args = ap.parse_args()
+    dyn = Dynamics(load_robot_config())
+    lis = Listener()
+    rows = []
+    try:
+        for arrival in args.arrivals.split(","):
+            for rate in [float(r) for r in args.rates.split(",")]:
+                bound = clairvoyant(dyn, Law(args.law), rate, arrival, args.seconds, seed=1)
+                for fidelity in args.fidelities.split(","):
+                    for strategy in args.strategies.split(","):
+                        r = run_stack(
+                            lis,
+                            fidelity,
+                            {"strategy": strategy, "law": args.law},
+                            {"arrival_rate": rate, "arrival": arrival},
+                            args.seconds,
+                            args.verbose,
+                        )
+                        rows.append(
+                            [
+                                f"{rate:.0f} ppm {arrival}",
+                                fidelity,
+                                strategy,
+                                r["objects"],
+                                f"{r['placed_pct']:.1f}",
+                                f"{bound:.1f}",
+                                f"{r['placed_per_min']:.1f}",
+                                r["contradicted"],
+                                f"{r['err_p50']:.2f}/{r['err_p99']:.2f}/{r['err_max']:.2f}",
+                                f"{r['plan_p50']:.0f}/{r['plan_p99']:.0f}",
+                                r["late_starts"],
+                            ]
+                        )
+                        print("  ", rows[-1], flush=True)
+    finally:
+        lis.close()
+    report(
+        "bench_conveyor",
+        [
+            "arrivals",
+            "mock",
+            "strategy",
+            "objects",
+            "% placed (world)",
+            "% clairvoyant",
+            "placed/min",
+            "claims contradicted",
+            "true error p50/p99/max [mm]",
+            "planning p50/p99 [ms]",
+            "late starts",
+        ],
+        rows,
+        note=(
+            "0.5 m/s, objects +-0.12 m across, random yaw, place 300 mm from the belt centre "
+            f"line, law {args.law}; anchors: ABB IRB 360 150 cycles/min, Par4 prototype 240 "
+            "Adept cycles/min; targets: >= 99.5 % at 150 ppm evenly spaced (servo), error p99 "
+            "<= 0.5 mm ideal / 1 mm servo, planning p99 <= 10 ms, lookahead >= FIFO"
+        ),
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
