@@ -152,9 +152,7 @@ def run_stack(
     if verbose:
         for oid, o in sorted(world.items()):
             if o.outcome_name != "placed":
-                why = [
-                    f"{e.outcome_name}: {e.reason}" for e in lis.events if e.object_id == oid
-                ]
+                why = [f"{e.outcome_name}: {e.reason}" for e in lis.events if e.object_id == oid]
                 fin = final.get(oid)
                 print(
                     f"  {oid}: world {o.outcome_name} ({o.reason}); planner "

@@ -224,9 +224,17 @@ class PickPlanner:
                 self.ledger.seen += 1
                 self._event(now, None, oid, State.DETECTED)
                 self._event(now, None, oid, State.REJECTED, f"invalid detection: {e}")
+                self.tracker.finish(det.id)
             return None
-        if self.belt.last is None:
-            return None  # no belt state: nothing can be predicted (the node reports NOT_READY)
+        if self.belt.last is None and not math.isfinite(det.belt_position):
+            if self.tracker.known(det.id) is None:
+                self.ledger.seen += 1
+                self._event(now, None, oid, State.DETECTED)
+                self._event(
+                    now, None, oid, State.REJECTED, "no conveyor/state yet: cannot be tracked"
+                )
+                self.tracker.finish(det.id)
+            return None
         track, new = self.tracker.update(det)
         if track is None or not new:
             return None

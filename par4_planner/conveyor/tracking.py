@@ -175,6 +175,11 @@ class Tracker:
         """Forget a track (picked, missed, rejected); its ids stay known (no re-detection)."""
         self.tracks.pop(tid, None)
 
+    def finish(self, det_id: str) -> None:
+        """An id refused at first sight: its later frames are not a new object."""
+        if det_id and det_id not in self._alias:
+            self._alias[det_id] = det_id  # no track under it: ``update`` ignores it
+
     def known(self, det_id: str) -> str | None:
         """The track id an id belongs to (also for tracks already removed)."""
         return self._alias.get(det_id)
