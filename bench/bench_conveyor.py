@@ -139,6 +139,7 @@ def run_stack(
     finally:
         for p in reversed(procs):
             stop_node(p)
+    sim_log = "".join(getattr(procs[2], "lines", [])) if len(procs) > 2 else ""
     world = {o.object_id: o for o in lis.outcomes}
     final = {e.object_id: e for e in lis.events if e.outcome_name in FINAL}
     placed = [o for o in world.values() if o.outcome_name == "placed"]
@@ -158,6 +159,9 @@ def run_stack(
                     f"  {oid}: world {o.outcome_name} ({o.reason}); planner "
                     f"{fin.outcome_name if fin else None}: {why}"
                 )
+        for line in sim_log.splitlines():
+            if "not judged" in line or "failed_grasp" in line:
+                print("  world:", line.split("]: ")[-1])
     span = n * 60.0 / rate
     return {
         "objects": n,

@@ -68,7 +68,9 @@ par4_planner:
     j_max: 100000.0                  # path jerk bound [m/s^3] (time-optimal law)
     rise: 0.02                       # h1: vertical straight before each corner [m]
     corner: 0.025                    # h2: clothoid corner size [m]
-    dwell: 0.03                      # grasp dwell tracking the belt, vacuum on at its start [s]
+    dwell: 0.03                      # grasp dwell: the tool moves with the object [s]
+    grasp_delay: 0.005               # vacuum on this long into the dwell [s] (the tool tracks the
+                                     # object exactly there: a period-late output changes nothing)
     release: 0.02                    # rest at the place station after the vacuum opens [s]
     place: [0.0, 0.30, -0.65, 0.0]   # place station (x, y, z [m], tool yaw [rad]), par4_base
     window_upstream: -0.40           # pick window along the belt direction [m] (p . direction):

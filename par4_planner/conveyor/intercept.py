@@ -105,6 +105,11 @@ class CycleConfig:
         period: sample period of the trajectory sent to the driver [s].
         grasp_height: typical grasp z [m] for the duration estimates (the plans use each
             object's own z).
+        grasp_delay: the vacuum switches on this long after the tool reaches the object [s],
+            inside the dwell, where the tool moves exactly with it: an output fired a period
+            late then changes nothing, where at the contact instant itself (the end of a
+            jerk-limited deceleration, j = 1e5 m/s³) 1 ms late meant 0.05 m/s of velocity
+            error. Must be shorter than the dwell.
     """
 
     options: MoveOptions = field(
@@ -119,6 +124,7 @@ class CycleConfig:
     idle_tolerance: float = 0.005
     period: float = 1e-3
     grasp_height: float = -0.70
+    grasp_delay: float = 0.005
 
     def __post_init__(self) -> None:
         for name in ("dwell", "release", "idle_tolerance", "period"):
@@ -127,6 +133,10 @@ class CycleConfig:
                 raise ValueError(f"cycle {name} = {v} s must be finite and >= 0")
         if self.dwell <= 0 or self.period <= 0:
             raise ValueError("cycle dwell and period must be > 0")
+        if not 0 <= self.grasp_delay < self.dwell:
+            raise ValueError(
+                f"grasp_delay {self.grasp_delay} s must be >= 0 and below the dwell {self.dwell} s"
+            )
         if len(self.place) != 4 or not all(math.isfinite(v) for v in self.place):
             raise ValueError(f"place pose {self.place} must be 4 finite values (x, y, z, yaw)")
         for cls, sym in self.symmetry.items():
@@ -142,7 +152,7 @@ class CyclePlan:
     trajectory: Sequence
     samples: TrajectorySamples
     t_start: float  # the trajectory's start (JointTrajectory header stamp)
-    t_pick: float  # the tool meets the object (vacuum on)
+    t_pick: float  # the tool meets the object (vacuum on ``grasp_delay`` later)
     t_release: float  # the tool reaches the place station (vacuum off)
     pick_position: np.ndarray  # predicted object position at t_pick [m]
     grasp_yaw: float  # tool yaw of the grasp [rad]
@@ -342,7 +352,10 @@ class CyclePlanner:
             t_release=t_start + t_vac_off,
             pick_position=X_pick[:3].copy(),
             grasp_yaw=yaw,
-            outputs=((seq.start_of(1), "vacuum", True), (t_vac_off, "vacuum", False)),
+            outputs=(
+                (seq.start_of(1) + c.grasp_delay, "vacuum", True),
+                (t_vac_off, "vacuum", False),
+            ),
             planning_time=time.perf_counter() - t_wall,
             iterations=it,
         )

@@ -91,6 +91,7 @@ PARAMS = {
     "rise": 0.02,
     "corner": 0.025,
     "dwell": 0.03,
+    "grasp_delay": 0.005,
     "release": 0.02,
     "place": [0.0, 0.30, -0.65, 0.0],
     "window_upstream": -0.40,
@@ -139,6 +140,7 @@ class PlannerNode(Node):
             place=tuple(float(v) for v in p["place"]),
             window=PickWindow(float(p["window_upstream"]), float(p["window_downstream"])),
             dwell=float(p["dwell"]),
+            grasp_delay=float(p["grasp_delay"]),
             release=float(p["release"]),
             symmetry={
                 c: math.radians(d)

@@ -180,7 +180,7 @@ def test_the_cycle_meets_the_object_and_tracks_it_through_the_dwell(dyn, law, t_
     assert math.remainder(plan.grasp_yaw - 0.3, math.pi / 2) == pytest.approx(0.0, abs=1e-9)
     on, off = plan.outputs
     assert on[1:] == ("vacuum", True)
-    assert plan.t_start + on[0] == pytest.approx(plan.t_pick)
+    assert plan.t_start + on[0] == pytest.approx(plan.t_pick + cfg.grasp_delay)
     assert off[1:] == ("vacuum", False)
     assert plan.t_start + off[0] == pytest.approx(plan.t_release)
     # the joint speeds sent are those of the joint positions: central differences (10 µs)
