@@ -174,6 +174,7 @@ class PickPlanner:
         self.events: list[Event] = []
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
+        self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
 
     # ---- bookkeeping -------------------------------------------------------------------
 
@@ -327,10 +328,18 @@ class PickPlanner:
         recent = self.planning_times[-50:]
         return float(np.percentile(recent, 90)) if len(recent) >= 5 else 0.2
 
+    def margin(self) -> float:
+        """How long before its start a cycle must be sent [s]: ``send_margin``, or 1.5 × the
+        90th percentile of the driver's recent answer times when that is longer (the driver
+        checks a goal before it answers; a loaded machine took up to 0.7 s)."""
+        recent = self.answer_times[-50:]
+        seen = 1.5 * float(np.percentile(recent, 90)) if len(recent) >= 3 else 0.0
+        return max(self.config.send_margin, seen)
+
     def t_ready(self, now: float) -> float:
         """When the robot is free for the next cycle (at rest at the place station), and a
-        cycle planned from now can still be sent in time (planning time + send margin)."""
-        t = now + self.config.send_margin + self.planning_estimate()
+        cycle planned from now can still be sent in time (planning time + margin)."""
+        t = now + self.margin() + self.planning_estimate()
         # after every cycle with the driver (a cycle that was not run leaves a gap; the next
         # one still starts after the last, never before: it would preempt it)
         return max([t, *(c.t_end for c in self.in_flight)])
@@ -468,7 +477,7 @@ class PickPlanner:
         e = self.entries.get(plan.track_id)
         if e is None or e.state is not State.QUEUED or self.recovering:
             return False
-        if plan.t_start < now + self.config.send_margin:
+        if plan.t_start < now + self.margin():
             return False
         if any(plan.t_start < c.t_end - 1e-9 for c in self.in_flight):
             return False

@@ -338,11 +338,16 @@ class PlannerNode(Node):
         lead = plan.t_start - self.now()
         self.get_logger().debug(f"cycle {plan.track_id}: sent {lead * 1e3:.0f} ms ahead")
         self.leads.append(lead)
+        sent = time.monotonic()
         fut = self.action.send_goal_async(goal)
-        fut.add_done_callback(lambda f, tid=plan.track_id: self._on_goal_response(tid, f))
+        fut.add_done_callback(
+            lambda f, tid=plan.track_id, t0=sent: self._on_goal_response(tid, f, t0)
+        )
 
-    def _on_goal_response(self, track_id: str, fut) -> None:
+    def _on_goal_response(self, track_id: str, fut, sent: float) -> None:
         handle = fut.result()
+        with self.lock:
+            self.core.answer_times.append(time.monotonic() - sent)
         if not handle.accepted:
             with self.lock:
                 self.core.finished(self.now(), track_id, False, "the driver rejected the goal")
@@ -533,6 +538,7 @@ class PlannerNode(Node):
                 "balanced": str(core.ledger.balanced(core.pending())),
                 "recovering": str(core.recovering),
                 "late_starts": str(self.late_starts),
+                "send_margin_ms": f"{core.margin() * 1e3:.0f}",
                 "sent_ahead_ms_min": f"{min(self.leads[-100:]) * 1e3:.0f}"
                 if self.leads
                 else "nan",
