@@ -765,6 +765,21 @@ class World:
         self._camera_ids = 0
         self.stats = _Stats()
 
+    @property
+    def now(self) -> float:
+        """The latest time [s] the world was advanced to (or its belt speed changed at)."""
+        return self._now
+
+    def summary(self) -> str:
+        """One line of counts: arrivals, frames, verdicts."""
+        s = self.stats
+        return (
+            f"{s.arrived} arrived, {s.frames} frames ({s.missed_frames} missed), "
+            f"{s.placed} placed, {s.dropped} dropped, {s.passed} passed, "
+            f"{s.failed_grasps} failed grasps, {s.empty_grasps} on nothing, "
+            f"{s.unjudged_switches} not judged"
+        )
+
     # ---- inputs --------------------------------------------------------------------------------
 
     def set_belt_speed(self, now: float, speed: float) -> None:
@@ -796,7 +811,12 @@ class World:
         return obj.appear_time <= t < obj.left_time
 
     def objects(self, t: float) -> list[ObjectState]:
-        """The truth about every object on the belt or on the tool at t [s] (t near now)."""
+        """The truth about every object on the belt or on the tool at t [s].
+
+        For t near ``now``: objects that left the belt before the last camera frame are
+        forgotten, and the belt is extrapolated at its current speed beyond ``now``. An attached
+        object is listed only where the joint history gives the tool's pose.
+        """
         out = []
         for obj in self._objects:
             if self._on_belt(obj, t):

@@ -358,7 +358,11 @@ def main(args: list[str] | None = None) -> None:
             print(f"conveyor_sim: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from err
 
-    run_node(make, args)
+    def cleanup(node: ConveyorSimNode) -> None:
+        # printed: after a signal the context is shut down and the logger's rosout is gone
+        print(f"conveyor_sim stopped: {node.world.summary()}", flush=True)
+
+    run_node(make, args, cleanup=cleanup)
 
 
 if __name__ == "__main__":

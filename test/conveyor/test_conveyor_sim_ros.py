@@ -345,6 +345,9 @@ def test_a_tracked_grasp_is_placed_and_one_10_mm_off_fails(
         assert math.isnan(passed.interception_error)
         assert (second.id, "passed") not in verdicts()
     assert f"outcome {second.id}: placed" in proc.output
+    assert proc.stop() == 0  # Ctrl-C: a clean exit with the world's counts
+    assert "1 placed, 0 dropped" in proc.output
+    assert "1 failed grasps" in proc.output
 
 
 def test_request_mode_calls_request_pick_once_per_object_without_blocking(

@@ -42,9 +42,9 @@ def make_world(kin: Kinematics, **overrides: object) -> World:
 def run(world: World, until: float, step: float = 0.005) -> tuple[list[Frame], list]:
     """Advance in ticks of ``step`` like the node does; collect frames and verdicts."""
     frames, verdicts = [], []
-    n = round((until - world._now) / step)
+    n = round((until - world.now) / step)
     for k in range(1, n + 1):
-        up = world.advance(round(world._now + step, 9) if k < n else until)
+        up = world.advance(round(world.now + step, 9) if k < n else until)
         frames += up.frames
         verdicts += up.verdicts
     return frames, verdicts
@@ -224,7 +224,10 @@ def test_the_camera_sees_exactly_the_objects_in_its_field_of_view(kin: Kinematic
     frames: list[Frame] = []
     seen_counts: dict[str, int] = {}
     for k in range(1, 601):  # 3 s in the node's 5 ms ticks; each frame checked as it comes
-        for frame in world.advance(k * 0.005).frames:
+        now = k * 0.005
+        for frame in world.advance(now).frames:
+            # due at capture + latency, and handed out at the first tick from then on
+            assert frame.publish_time - 1e-12 <= now < frame.publish_time + 0.005
             frames.append(frame)
             t = frame.capture_time
             expected = sorted(
