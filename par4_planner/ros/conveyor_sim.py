@@ -34,7 +34,7 @@ from geometry_msgs.msg import Point, Vector3
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from par4_driver.errors import ConfigError
@@ -66,6 +66,9 @@ TRACKER_MODES = ("publish", "request")
 # Verdicts must not be lost: reliable, and deep enough for a burst.
 RELIABLE = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+JOINT_STATES_QOS = QoSProfile(
+    depth=500, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST
 )
 RESULT_NAMES = {
     getattr(RequestPick.Response, n): n
@@ -139,11 +142,9 @@ class ConveyorSimNode(Node):
             self.pub_objects = self.create_publisher(TrackedObjectArray, "vision/objects", 10)
         else:
             self.client = self.create_client(RequestPick, "request_pick")
-        # best effort matches the driver's reliable publisher and never slows it down; a lost
-        # sample is interpolated over (the history keeps every one that arrives)
-        self.create_subscription(
-            JointState, "joint_states", self._on_joints, qos_profile_sensor_data
-        )
+        # best effort matches the driver's reliable publisher and never slows it down; deep, so
+        # that a busy executor loses no sample (a gap > max_joint_gap leaves a grasp unjudged)
+        self.create_subscription(JointState, "joint_states", self._on_joints, JOINT_STATES_QOS)
         self.create_subscription(OutputSwitch, "digital_outputs", self._on_output, RELIABLE)
         self.create_timer(1.0 / rates["update_rate"], self._tick)
         self.create_timer(1.0 / rates["encoder_rate"], self._publish_state)

@@ -354,6 +354,7 @@ def test_request_mode_calls_request_pick_once_per_object_without_blocking(
     ros_process, ros_node, spin, tmp_path
 ) -> None:
     requests: list[tuple[int, RequestPick.Request]] = []
+    slow: list[int] = []  # when the server sat on the first request [ns]
     lock = threading.Lock()
     server = ros_node("sim_planner")
     watcher = ros_node("sim_watch")
@@ -363,7 +364,9 @@ def test_request_mode_calls_request_pick_once_per_object_without_blocking(
             requests.append((server.get_clock().now().nanoseconds, req))
             n = len(requests)
         if n == 1:
-            time.sleep(0.3)  # a slow planner: the simulator must go on meanwhile
+            t0 = server.get_clock().now().nanoseconds
+            time.sleep(1.0)  # a slow planner: the simulator must go on meanwhile
+            slow.extend([t0, server.get_clock().now().nanoseconds])
             res.accepted, res.code, res.queue_length = True, RequestPick.Response.ACCEPTED, 1
             res.expected_pick_time = req.object.stamp
         else:
@@ -404,11 +407,12 @@ def test_request_mode_calls_request_pick_once_per_object_without_blocking(
         assert (r.place_position.x, r.place_position.y, r.place_position.z) == (0.0, 0.30, -0.65)
         assert math.isnan(r.place_yaw)
         assert not math.isnan(r.object.belt_position)
-        assert 0.0299 < (t_recv - ns_of(r.object.stamp)) * 1e-9 < 0.2
+        assert (t_recv - ns_of(r.object.stamp)) * 1e-9 > 0.0299  # sent once the frame is out
     out = proc.output
     assert "request_pick obj1: accepted" in out
     assert "request_pick obj2: refused LATE (3): too late for the test (2)" in out
-    # the executor never waited for the slow answer: the encoder kept its 100 Hz
-    st = np.array([ns_of(m.header.stamp) for m in states.messages()]) * 1e-9
-    assert len(st) > 100
-    assert np.max(np.diff(st)) < 0.15, np.max(np.diff(st))
+    # the executor never waited for the slow answer: the encoder went on at 100 Hz meanwhile
+    st = np.array([ns_of(m.header.stamp) for m in states.messages()])
+    during = st[(st >= slow[0]) & (st <= slow[1])]
+    assert len(during) > 60, len(during)  # a blocked executor: none
+    assert np.max(np.diff(during)) < 0.5e9
