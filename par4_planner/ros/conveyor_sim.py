@@ -67,9 +67,6 @@ TRACKER_MODES = ("publish", "request")
 RELIABLE = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
 )
-JOINT_STATES_QOS = QoSProfile(
-    depth=500, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST
-)
 RESULT_NAMES = {
     getattr(RequestPick.Response, n): n
     for n in dir(RequestPick.Response)
@@ -142,9 +139,20 @@ class ConveyorSimNode(Node):
             self.pub_objects = self.create_publisher(TrackedObjectArray, "vision/objects", 10)
         else:
             self.client = self.create_client(RequestPick, "request_pick")
-        # best effort matches the driver's reliable publisher and never slows it down; deep, so
-        # that a busy executor loses no sample (a gap > max_joint_gap leaves a grasp unjudged)
-        self.create_subscription(JointState, "joint_states", self._on_joints, JOINT_STATES_QOS)
+        # best effort matches the driver's reliable publisher and never slows it down; a lost
+        # sample is interpolated over (the history keeps every one that arrives). Depth 500:
+        # sensor-data QoS keeps 5, and a world whose executor lagged 20 ms (a loaded machine)
+        # lost the samples around a grasp and could not judge it
+        self.create_subscription(
+            JointState,
+            "joint_states",
+            self._on_joints,
+            QoSProfile(
+                depth=500,
+                reliability=ReliabilityPolicy.BEST_EFFORT,
+                history=HistoryPolicy.KEEP_LAST,
+            ),
+        )
         self.create_subscription(OutputSwitch, "digital_outputs", self._on_output, RELIABLE)
         self.create_timer(1.0 / rates["update_rate"], self._tick)
         self.create_timer(1.0 / rates["encoder_rate"], self._publish_state)
