@@ -20,19 +20,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from par4_driver.control.execution import (
-    JOINT_NAMES,
-    ExecutionLimits,
     GoalRejected,
     JointTrajectoryPlan,
     ResultCode,
     SplicedTrajectory,
 )
-from par4_driver.control.moves import AxisLimits, joint_move, stop_move
+from par4_driver.control.moves import JointMove, joint_move, stop_move
+from par4_driver.control.outcomes import DONE, CommandResult, Fault, FaultCause, Outcome
 from par4_driver.control.validation import MotionChecker
 from par4_driver.errors import ConfigError
 from par4_driver.hardware.interface import HardwareInterface, JointCommand, ReturnType
-from par4_driver.model.config import RobotConfig
+from par4_driver.model.config import JOINT_NAMES, RobotConfig
 from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.limits import JointLimitSet
 
 __all__ = [
     "Controller",
@@ -137,6 +137,24 @@ class ControllerParams:
         if not all(isinstance(n, str) and n for n in self.outputs):
             raise ConfigError(f"outputs {list(self.outputs)}: need non-empty strings")
 
+    @property
+    def stop_limits(self) -> JointLimitSet:
+        """The controlled stop's joint velocity, acceleration and jerk bounds."""
+        return JointLimitSet(
+            velocity=self.stop_velocity,
+            acceleration=self.stop_acceleration,
+            jerk=self.stop_jerk,
+        )
+
+    @property
+    def home_limits(self) -> JointLimitSet:
+        """The homing move's joint velocity, acceleration and jerk bounds."""
+        return JointLimitSet(
+            velocity=self.home_velocity,
+            acceleration=self.home_acceleration,
+            jerk=self.home_jerk,
+        )
+
 
 @dataclass
 class Goal:
@@ -179,15 +197,10 @@ class _TimedMove:
         return q, qd, qdd, np.zeros(4)
 
 
-def execution_limits(config: RobotConfig) -> ExecutionLimits:
-    """The joint limits goals are checked against: joint limits, speed capped by the drives."""
-    jl = config.joint_limits
-    return ExecutionLimits(
-        jl.position_min,
-        jl.position_max,
-        min(jl.velocity_max, config.drives.speed_max),
-        jl.acceleration_max,
-    )
+def execution_limits(config: RobotConfig) -> JointLimitSet:
+    """The joint limits goals are checked against: joint limits, speed capped by the drives,
+    torque at the drives' peak (``JointLimitSet.from_config``)."""
+    return JointLimitSet.from_config(config)
 
 
 def motion_checker(
@@ -195,9 +208,9 @@ def motion_checker(
 ) -> MotionChecker:
     """The checker goals are held to, with the controller's own stop (node and loop share it)."""
     dyn = dyn if dyn is not None else Dynamics(config)
-    lim = AxisLimits(params.stop_velocity, params.stop_acceleration, params.stop_jerk)
+    lim = params.stop_limits
 
-    def stop(q: F64, qd: F64, qdd: F64):
+    def stop(q: F64, qd: F64, qdd: F64) -> JointMove:
         return stop_move(q, qd, qdd, lim)
 
     return MotionChecker(
@@ -238,7 +251,9 @@ class Controller:
         self.t_step = 0.0  # monotonic time of the latest step
         self._stop_reason = ""  # why the current controlled stop was started
         self.read_ok = False  # the latest hardware read succeeded
-        self.faults: list[str] = []  # every fault reason, in order (the loop logs them)
+        self.fault: Fault | None = None  # the latest fault (None: none since the last reset)
+        self.faults: list[Fault] = []  # every fault, in order (the loop logs them)
+        self._stop_fault: Fault | None = None  # the fault that started the current stop
 
     def set_params(self, params: ControllerParams) -> None:
         """Apply new parameters at run time (same period and joint names)."""
@@ -250,17 +265,22 @@ class Controller:
 
     # ---- commands (any thread) ---------------------------------------------------------------
 
-    def enable(self, now: float) -> str:
-        """Hold the current position and accept commands."""
+    def enable(self, now: float) -> CommandResult:
+        """Hold the current position and accept commands (refused in FAULT or without a state)."""
         with self.lock:
             if self.mode is Mode.FAULT:
-                return f"in fault ({self.reason}): call reset first"
+                return CommandResult(
+                    Outcome.IN_FAULT, f"in fault ({self.reason}): call reset first"
+                )
             if self.measured is None or not self.read_ok:
-                return f"no joint state from the hardware ({self.hw.error or 'not read yet'})"
+                return CommandResult(
+                    Outcome.NO_JOINT_STATE,
+                    f"no joint state from the hardware ({self.hw.error or 'not read yet'})",
+                )
             if self.mode is Mode.DISABLED:
                 self._hold_measured()
                 self.mode = Mode.IDLE
-            return ""
+            return DONE
 
     def disable(self) -> None:
         with self.lock:
@@ -268,33 +288,39 @@ class Controller:
             self.mode = Mode.DISABLED
             self.motion = None
 
-    def reset(self, now: float) -> str:
+    def reset(self, now: float) -> CommandResult:
         """Leave FAULT, or re-synchronise an IDLE robot: hold the measured position.
 
         After a stall or a stop far from the set-point the desired position is where the robot
         should be, not where it is; holding the measured one lets the next goal start cleanly.
+        Moving or disabled, there is nothing to reset (``DONE``).
         """
         with self.lock:
             if self.mode not in (Mode.FAULT, Mode.IDLE) or self.motion is not None:
-                return ""
-            recover = getattr(self.hw, "recover", None)
-            why = recover() if recover is not None else ""
+                return DONE
+            why = self.hw.recover()
             if why:
-                return f"cannot reset: {why}"
+                return CommandResult(Outcome.FAULT_PERSISTS, f"cannot reset: {why}")
             rc, reading = self.hw.read(now)  # is the fault gone? read once more to know
             if rc is not ReturnType.OK or reading is None:
                 self.read_ok = False
-                return f"cannot reset: hardware read fails ({self.hw.error or rc.value})"
+                return CommandResult(
+                    Outcome.READ_FAILED,
+                    f"cannot reset: hardware read fails ({self.hw.error or rc.value})",
+                )
             self.measured = (reading.position, reading.velocity, reading.effort)
             self.read_ok = True
             try:
                 self.dyn.kin.pose_from_joints(self.measured[0])
             except Exception as err:
-                return f"cannot reset: the measured joints do not assemble the robot ({err})"
+                return CommandResult(
+                    Outcome.NOT_ASSEMBLED,
+                    f"cannot reset: the measured joints do not assemble the robot ({err})",
+                )
             self._hold_measured()
-            self.mode, self.reason = Mode.IDLE, ""
+            self.mode, self.reason, self.fault = Mode.IDLE, "", None
             self.max_following_error = 0.0
-            return ""
+            return DONE
 
     def submit(self, plan: JointTrajectoryPlan, now: float) -> Goal:
         """Start a goal now, splice it into the motion in progress, or queue it.
@@ -550,22 +576,16 @@ class Controller:
             if self.mode in (Mode.EXECUTING, Mode.IDLE):
                 self._start_stop(now, reason)
 
-    def home(self, now: float, home_joints: F64) -> str:
-        """Move to ``home_joints`` with a slow Ruckig move; refuses while executing a goal."""
+    def home(self, now: float, home_joints: F64) -> CommandResult:
+        """Move to ``home_joints`` with a slow Ruckig move; refuses unless IDLE."""
         with self.lock:
             if self.mode is not Mode.IDLE:
-                return f"cannot home while {self.mode.value}"
+                return CommandResult(Outcome.BUSY, f"cannot home while {self.mode.value}")
             q, qd, qdd = self.desired
             p = self.params
-            traj = joint_move(
-                q,
-                home_joints,
-                AxisLimits(p.home_velocity, p.home_acceleration, p.home_jerk),
-                qd0=qd,
-                qdd0=qdd,
-            )
+            traj = joint_move(q, home_joints, p.home_limits, qd0=qd, qdd0=qdd)
             self.motion = _TimedMove(traj, now)
-            return ""
+            return DONE
 
     # ---- loop (loop thread) ------------------------------------------------------------------
 
@@ -576,7 +596,11 @@ class Controller:
             rc, reading = self.hw.read(now)
             self.read_ok = rc is ReturnType.OK and reading is not None
             if not self.read_ok:
-                self._fault(now, f"hardware read failed: {self.hw.error or rc.value}")
+                self._fault(
+                    now,
+                    FaultCause.HARDWARE_READ,
+                    f"hardware read failed: {self.hw.error or rc.value}",
+                )
             else:
                 self.measured = (reading.position, reading.velocity, reading.effort)
             if self.mode is Mode.DISABLED:
@@ -601,7 +625,11 @@ class Controller:
             )
             wrc = self.hw.write(now, cmd)
             if wrc is not ReturnType.OK:
-                self._fault(now, f"hardware write failed: {self.hw.error or wrc.value}")
+                self._fault(
+                    now,
+                    FaultCause.HARDWARE_WRITE,
+                    f"hardware write failed: {self.hw.error or wrc.value}",
+                )
             return wrc if rc is ReturnType.OK else rc
 
     def _advance(self, now: float) -> None:
@@ -651,7 +679,7 @@ class Controller:
             self.desired = (m.sample(m.end)[0], np.zeros(4), np.zeros(4))
             self.motion = None
             if self.mode is Mode.STOPPING:
-                self.mode = Mode.IDLE if not self.reason.startswith("fault") else Mode.FAULT
+                self.mode = Mode.FAULT if self._stop_fault is not None else Mode.IDLE
                 self._finish_stopped_goal()
 
     def _finish_first(self, now: float) -> bool:
@@ -716,6 +744,7 @@ class Controller:
             j = int(np.argmax(err))
             self._fault(
                 now,
+                FaultCause.FOLLOWING_ERROR,
                 f"watchdog: {self.params.joint_names[j]} following error {err[j]:.4f} rad beyond "
                 f"{self.params.following_error_limit} rad (stalled axis?)",
             )
@@ -732,7 +761,10 @@ class Controller:
         except Exception:
             self.effort_ff = np.zeros(4)
 
-    def _start_stop(self, now: float, reason: str) -> None:
+    def _start_stop(self, now: float, reason: str, fault: Fault | None = None) -> None:
+        """Stop in a controlled way from the current desired state; ``fault``: the fault that
+        asks for it (the stopped goal then ends as the fault says)."""
+        self._stop_fault = fault
         for g in self.queue:
             g.finish(GoalStatus.ABORTED, ResultCode.STOPPED, f"not started: {reason}")
         self.queue = []
@@ -752,8 +784,7 @@ class Controller:
             self.reason = reason if self.mode is Mode.FAULT else ""
             self._finish_stopped_goal(reason)
             return
-        lim = AxisLimits(p.stop_velocity, p.stop_acceleration, p.stop_jerk)
-        self.motion = _TimedMove(stop_move(q, qd, qdd, lim), now)
+        self.motion = _TimedMove(stop_move(q, qd, qdd, p.stop_limits), now)
         self.effort_ff = np.zeros(4)
         if self.mode is not Mode.FAULT:
             self.mode = Mode.STOPPING
@@ -767,7 +798,7 @@ class Controller:
         why = reason or self._stop_reason or self.reason
         if goal.cancel_requested:
             goal.finish(GoalStatus.CANCELED, ResultCode.CANCELED, f"canceled: {why}")
-        elif self.mode is Mode.FAULT or why.startswith("fault"):
+        elif self.mode is Mode.FAULT or self._stop_fault is not None:
             goal.finish(GoalStatus.ABORTED, ResultCode.HARDWARE_ERROR, why)
         else:
             goal.finish(GoalStatus.ABORTED, ResultCode.STOPPED, why)
@@ -779,15 +810,17 @@ class Controller:
         if self.goal is not None and not self.goal.done.is_set():
             self.goal.finish(status, code, msg)
 
-    def _fault(self, now: float, reason: str) -> None:
+    def _fault(self, now: float, cause: FaultCause, detail: str) -> None:
+        """Go to FAULT (once: a fault in FAULT is not recorded again) and stop."""
         if self.mode is Mode.FAULT:
             return
         was_disabled = self.mode is Mode.DISABLED
-        self.mode = Mode.FAULT
-        self.reason = f"fault: {reason}"
-        self.faults.append(self.reason)
+        fault = Fault(cause, detail, now)
+        self.mode, self.fault = Mode.FAULT, fault
+        self.reason = str(fault)
+        self.faults.append(fault)
         if self.goal is not None and not self.goal.done.is_set():
-            code = ResultCode.HARDWARE_ERROR if "hardware" in reason else ResultCode.STOPPED
+            code = ResultCode.HARDWARE_ERROR if cause.hardware else ResultCode.STOPPED
             self.goal.finish(GoalStatus.ABORTED, code, self.reason)
         if not was_disabled:
-            self._start_stop(now, self.reason)
+            self._start_stop(now, self.reason, fault)

@@ -23,9 +23,9 @@ from numpy.typing import NDArray
 
 from par4_driver.errors import Par4Error
 from par4_driver.model.config import JOINT_NAMES
+from par4_driver.model.limits import JointLimitSet
 
 __all__ = [
-    "ExecutionLimits",
     "GoalRejected",
     "JointTrajectoryPlan",
     "ResultCode",
@@ -62,16 +62,6 @@ class GoalRejected(Par4Error):  # noqa: N818 - names the outcome, as the result 
     def __init__(self, code: ResultCode, message: str) -> None:
         super().__init__(_short(message))
         self.code = code
-
-
-@dataclass(frozen=True, slots=True)
-class ExecutionLimits:
-    """Joint limits a goal is checked against (SI units, same for all joints)."""
-
-    position_min: float
-    position_max: float
-    velocity: float
-    acceleration: float
 
 
 @dataclass
@@ -310,7 +300,7 @@ def plan_from_points(
     velocities: list[list[float]],
     accelerations: list[list[float]],
     efforts: list[list[float]],
-    limits: ExecutionLimits,
+    limits: JointLimitSet,
     *,
     outputs: list[tuple[float, str, bool]] = (),
     known_outputs: tuple[str, ...] = (),

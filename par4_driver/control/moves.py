@@ -2,8 +2,13 @@
 
 Ruckig computes time-optimal jerk-limited motion between arbitrary states for independent axes
 (synchronised so all axes finish together). ``JointMove`` is the controller's view of one:
-``duration`` [s] and ``at_time(t)`` → (q, q̇, q̈) [rad, rad/s, rad/s²]. The planner builds its
-Cartesian baselines and torque-checked stops on ``ruckig_trajectory`` and ``AxisLimits``.
+``duration`` [s] and ``at_time(t)`` → (q, q̇, q̈) [rad, rad/s, rad/s²].
+
+Limits: joint moves take the robot's joint-limit type, ``model.limits.JointLimitSet`` (its
+velocity, acceleration and jerk; the controller's are ``ControllerParams.stop_limits`` and
+``home_limits``). ``AxisLimits`` is Ruckig's own input block, per axis of any space: the
+planner's Cartesian baselines (x, y, z, θ) and its torque-checked stop, which lowers the
+deceleration of single joints, build on it and ``ruckig_trajectory``.
 """
 
 from __future__ import annotations
@@ -17,10 +22,12 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchroniza
 from ruckig import Trajectory as RuckigTrajectory
 
 from par4_driver.errors import PlanningError
+from par4_driver.model.limits import JointLimitSet
 
 __all__ = [
     "AxisLimits",
     "JointMove",
+    "MoveLimits",
     "RuckigTrajectory",
     "joint_move",
     "ruckig_trajectory",
@@ -32,13 +39,27 @@ F64 = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class AxisLimits:
-    """Per-axis speed, acceleration and jerk bounds (scalars apply to every axis)."""
+    """Ruckig's bounds per axis of any space: speed, acceleration, jerk (scalars apply to every
+    axis). Units of the axes (joints: rad/s, rad/s², rad/s³; Cartesian: m/s, ... and rad/s ...
+    for θ)."""
 
     velocity: float | Sequence[float]
     acceleration: float | Sequence[float]
     jerk: float | Sequence[float]
 
+    @classmethod
+    def of(cls, limits: MoveLimits) -> AxisLimits:
+        """The bounds of ``limits`` (a ``JointLimitSet``: its velocity, acceleration, jerk)."""
+        if isinstance(limits, AxisLimits):
+            return limits
+        return cls(limits.velocity, limits.acceleration, limits.jerk)
+
     def arrays(self, dofs: int) -> tuple[list[float], list[float], list[float]]:
+        """Velocity, acceleration and jerk bounds for ``dofs`` axes.
+
+        Raises:
+            PlanningError: a bound that is not finite and > 0 (Ruckig needs all three).
+        """
         out = []
         for name, val in (
             ("velocity", self.velocity),
@@ -50,6 +71,10 @@ class AxisLimits:
                 raise PlanningError(f"ruckig: {name} limits {arr.tolist()} must be finite and > 0")
             out.append(arr.tolist())
         return out[0], out[1], out[2]
+
+
+#: what a joint move is bounded by: the robot's joint-limit type, or per-axis Ruckig bounds
+MoveLimits = JointLimitSet | AxisLimits
 
 
 def _state(a: ArrayLike | None, dofs: int, name: str) -> list[float]:
@@ -76,7 +101,7 @@ def ruckig_trajectory(
     a0: ArrayLike | None,
     p1: ArrayLike | None,
     v1: ArrayLike | None,
-    limits: AxisLimits,
+    limits: MoveLimits,
     dofs: int,
     *,
     velocity_control: bool = False,
@@ -92,7 +117,7 @@ def ruckig_trajectory(
     inp.current_position = _state(p0, dofs, "current position")
     inp.current_velocity = _state(v0, dofs, "current velocity")
     inp.current_acceleration = _state(a0, dofs, "current acceleration")
-    vmax, amax, jmax = limits.arrays(dofs)
+    vmax, amax, jmax = AxisLimits.of(limits).arrays(dofs)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = vmax, amax, jmax
     if velocity_control:
         inp.control_interface = ControlInterface.Velocity
@@ -128,7 +153,7 @@ class JointMove:
 def joint_move(
     q0: ArrayLike,
     q1: ArrayLike,
-    limits: AxisLimits,
+    limits: MoveLimits,
     *,
     qd0: ArrayLike | None = None,
     qdd0: ArrayLike | None = None,
@@ -138,7 +163,7 @@ def joint_move(
     return JointMove(ruckig_trajectory(q0, qd0, qdd0, q1, qd1, limits, 4))
 
 
-def stop_move(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, limits: AxisLimits) -> JointMove:
+def stop_move(q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, limits: MoveLimits) -> JointMove:
     """Controlled, jerk-limited stop from any joint state (Ruckig velocity interface → 0)."""
     return JointMove(
         ruckig_trajectory(q, qd, qdd, None, np.zeros(4), limits, 4, velocity_control=True)

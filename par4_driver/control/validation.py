@@ -9,7 +9,7 @@ robot's state to the first point (``check_lead_in``, at activation), the splice 
 goal to the motion in progress, and the controlled stop that follows a trajectory ending at
 speed. Every sample must be
 
-- inside the joint position, speed and acceleration limits (``ExecutionLimits``);
+- inside the joint position, speed and acceleration limits (``model.limits.JointLimitSet``);
 - *assemblable*: the closure (2.31) has a solution in the elbow-out working mode with the plate
   angle in range (``Kinematics.assemble``), and that pose lies in the nominal workspace
   (cylinder, z range, θ range of the robot file) — four joint angles inside their limits are
@@ -28,16 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from par4_driver.control.execution import (
-    JOINT_NAMES,
-    ExecutionLimits,
-    GoalRejected,
-    JointTrajectoryPlan,
-    ResultCode,
-)
+from par4_driver.control.execution import GoalRejected, JointTrajectoryPlan, ResultCode
 from par4_driver.errors import ConfigError
-from par4_driver.model.config import RobotConfig
+from par4_driver.model.config import JOINT_NAMES, RobotConfig
 from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.limits import JointLimitSet
 
 __all__ = ["MAX_SAMPLES_PER_SEGMENT", "GoalBounds", "MotionChecker"]
 
@@ -135,7 +130,8 @@ class MotionChecker:
 
     Args:
         config: the robot (limits, workspace, drives, dynamics).
-        limits: the joint limits goals are held to (``control.execution_limits``).
+        limits: the joint limits goals are held to (``control.execution_limits``): position,
+            velocity, acceleration, and ``torque`` for the model torque and the efforts.
         period: control period [s]: dense-check spacing, and a velocity step of a linear
             trajectory counts as that step divided by one period.
         joint_names: ROS names of chains 1..4 (for messages).
@@ -147,7 +143,7 @@ class MotionChecker:
     def __init__(
         self,
         config: RobotConfig,
-        limits: ExecutionLimits,
+        limits: JointLimitSet,
         period: float = 1e-3,
         joint_names: tuple[str, ...] = JOINT_NAMES,
         dynamics: Dynamics | None = None,
@@ -159,7 +155,7 @@ class MotionChecker:
         self.names = tuple(joint_names)
         self.dyn = dynamics if dynamics is not None else Dynamics(config)
         self.kin = self.dyn.kin
-        self.torque_limit = config.drives.torque_peak
+        self.torque_limit = limits.torque
         self.stop = stop
 
     # ---- public --------------------------------------------------------------------------------

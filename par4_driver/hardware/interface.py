@@ -10,6 +10,10 @@ Lifecycle (the driver calls these, in this order):
    hardware asks to be deactivated, e.g. an emergency stop button).
 4. ``deactivate()``: remove power (after the driver has stopped the motion).
 
+Optional, with defaults here: ``recover()`` (the driver's reset asks the plugin to clear its
+fault), ``inject(**params)`` (change the ``live_parameters()`` while active: the mock's fault
+injection), ``status()``, ``parameter_defaults()`` / ``check_parameters()``.
+
 Units: rad, rad/s, rad/s², N·m at the arm (after the gear), times in seconds of the monotonic
 clock.
 """
@@ -123,6 +127,23 @@ class HardwareInterface(abc.ABC):
     def recover(self) -> str:
         """Try to clear a fault (the driver's reset/enable); return "" or why it cannot."""
         return "" if not self.error else self.error
+
+    def inject(self, **params: Any) -> None:
+        """Change ``live_parameters`` while active (optional; a simulator's fault injection).
+
+        The driver calls it when a ``hardware.<name>`` parameter in ``live_parameters()``
+        changes at run time; the mock injects its faults this way (stalled axis, encoder
+        dropout, latency, reduced torque, a slow bus). A plugin with live parameters overrides
+        it; this default changes nothing and refuses.
+
+        Raises:
+            HardwareError: a parameter that cannot change at run time, or a bad value (nothing
+                changes then).
+        """
+        raise HardwareError(
+            f"{type(self).__name__} takes no run-time parameters (asked to change "
+            f"{sorted(params)})"
+        )
 
 
 def available_plugins() -> dict[str, Any]:

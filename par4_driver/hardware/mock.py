@@ -23,6 +23,7 @@ import math
 import time
 from collections import deque
 from dataclasses import dataclass, replace
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,14 @@ from par4_driver.hardware.interface import (
 from par4_driver.model.config import RobotConfig
 from par4_driver.model.dynamics import Dynamics
 
-__all__ = ["MockHardware", "MockParams"]
+__all__ = ["Fidelity", "MockHardware", "MockParams"]
+
+
+class Fidelity(str, Enum):
+    """How much of the robot the mock simulates (parameter ``hardware.fidelity``)."""
+
+    IDEAL = "ideal"  # the measured state is the commanded one (ros2_control's mock_components)
+    SERVO = "servo"  # per-axis PID drives on the robot's dynamics, saturation, encoder
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,7 +56,7 @@ class MockParams:
     velocity and acceleration feed-forwards of §2.5.2 and the planner's torque feed-forward.
     """
 
-    fidelity: str = "servo"  # "ideal" | "servo"
+    fidelity: Fidelity = Fidelity.SERVO  # a ``Fidelity`` or its value ("ideal", "servo")
     kp: float = 30000.0  # [N·m/rad]
     ki: float = 3.0e5  # [N·m/(rad·s)]
     kd: float = 350.0  # [N·m·s/rad]
@@ -70,8 +78,11 @@ class MockParams:
     bus_delay: float = 0.0  # [s] each read blocks this long (a slow fieldbus: missed deadlines)
 
     def __post_init__(self) -> None:
-        if self.fidelity not in ("ideal", "servo"):
-            raise HardwareError(f"mock.fidelity = {self.fidelity!r}: must be 'ideal' or 'servo'")
+        try:
+            object.__setattr__(self, "fidelity", Fidelity(self.fidelity))
+        except ValueError:
+            allowed = " or ".join(repr(f.value) for f in Fidelity)
+            raise HardwareError(f"mock.fidelity = {self.fidelity!r}: must be {allowed}") from None
         for name in (
             "kp",
             "kd",
@@ -200,11 +211,12 @@ class MockHardware(HardwareInterface):
     @classmethod
     def parameter_defaults(cls) -> dict[str, Any]:
         defaults = MockParams()
-        return {
+        values = {
             name: getattr(defaults, name)
             for name in MockParams.__dataclass_fields__
             if getattr(defaults, name) is not None
         }
+        return values | {"fidelity": defaults.fidelity.value}  # ROS parameters are plain types
 
     #: what ``inject`` may change at run time (faults and noise); the rest needs a configure
     LIVE = frozenset(
@@ -316,7 +328,7 @@ class MockHardware(HardwareInterface):
             self.t_last = max(self.t_last, now)
             return ReturnType.OK
         self.t_last = now
-        if self.params.fidelity == "ideal":
+        if self.params.fidelity is Fidelity.IDEAL:
             # the command is the state at its time; the robot moves on with the commanded
             # velocity and acceleration (second-order hold) until the next command
             tc = now - self.t_cmd if self.t_cmd is not None else dt
@@ -452,7 +464,7 @@ class MockHardware(HardwareInterface):
         p = self.params
         return {
             "error": self.error,
-            "fidelity": p.fidelity,
+            "fidelity": p.fidelity.value,
             "active": str(self.active),
             "simulator_resets": str(self.simulator_resets),
             "faults": ", ".join(

@@ -7,19 +7,10 @@ cycling, thousands of overruns a minute). Here the loop owns its interpreter, ru
 ``SCHED_FIFO`` when allowed, and never waits for ROS: the node (``nodes/driver.py``) only
 translates between ROS and this process.
 
-Protocol, over two ``multiprocessing`` pipes carrying pickled tuples (ROS-free, SI units,
-monotonic times from ``time.monotonic()``, which both processes share):
-
-- commands (node → loop), each answered on the same pipe with ``("ok", value)`` or
-  ``("err", kind, code, message)``: ``activate``, ``deactivate``, ``enable``, ``reset``,
-  ``stop``, ``home``, ``submit``, ``cancel``, ``inject``, ``status``, ``shutdown``;
-- events (loop → node), never waited for: ``("js", stamp_ns, q, q̇, effort)`` at the
-  joint_states rate, ``("out", stamp_ns, name, value, time_from_start)`` when a timed output fires
-  (stamp: the wall-clock instant of the switch),
-  ``("fb", goal_id, desired, actual, progress)`` every ``feedback_period`` for the active
-  goal, ``("done", goal_id, status, code, message, max_error, final_error, started_at)`` once
-  per goal,
-  ``("log", level, text)``.
+Protocol (``protocol.py``): typed commands over one ``multiprocessing`` pipe, each answered on
+it with ``Ok`` or ``Err``, and events over another (joint states at the joint_states rate, output
+switches, goal feedback every ``feedback_period``, goal ends, log lines), never waited for.
+ROS-free, SI units, monotonic times from ``time.monotonic()``, which both processes share.
 
 Events are written to a non-blocking pipe from the loop itself (no thread to share the
 interpreter with), so a node that is slow to read (a blocked publisher) costs joint-state
@@ -43,20 +34,26 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from par4_driver.control.controller import Controller, ControllerParams, GoalStatus, Mode
 from par4_driver.control.execution import GoalRejected, JointTrajectoryPlan, ResultCode
+from par4_driver.control.outcomes import CommandResult, Outcome
 from par4_driver.errors import Par4Error
+from par4_driver.hardware.interface import load_plugin
+from par4_driver.loop import protocol as pr
 from par4_driver.loop.realtime import set_realtime_priority
+from par4_driver.model.config import load_robot_config
 
 __all__ = ["GoalProxy", "LoopClient", "LoopSpec", "LoopStats"]
 
 #: the loop spins only this last part of each period [s] (see ``_Loop.run``)
 SPIN = 5e-5
+JS_TAG = pr.JointStateEvent.TAG
 
 
 @dataclass(frozen=True)
@@ -75,7 +72,7 @@ class LoopSpec:
     robot_config: str
     plugin: str
     hw_params: dict[str, Any]
-    params: Any  # ControllerParams (imported lazily: control pulls in the motion library)
+    params: ControllerParams
     js_period: float = 0.004
     feedback_period: float = 0.02
     max_period: float = 0.02
@@ -195,10 +192,11 @@ class _EventPipe:
         self.dropped = 0
         self.broken = False
 
-    def put(self, item: tuple) -> None:
+    def put(self, event: pr.Event) -> None:
         self.flush()
+        item = pr.encode(event)
         if self.backlog or not self._write(item):
-            if item[0] == "js":
+            if item[0] == JS_TAG:
                 self.dropped += 1
             else:
                 self.backlog.append(item)
@@ -251,7 +249,7 @@ class _CommandReader:
         """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
         select.select([self.sock], [], [], timeout)
 
-    def take(self) -> list[tuple]:
+    def take(self) -> list[pr.Command]:
         """The commands complete by now, in order (raises EOFError when the node is gone)."""
         while True:
             try:
@@ -275,7 +273,7 @@ class _CommandReader:
                 head = 12
             if len(buf) < head + n:
                 break
-            out.append(pickle.loads(bytes(buf[head : head + n])))
+            out.append(pr.decode(pickle.loads(bytes(buf[head : head + n]))))
             del buf[: head + n]
         return out
 
@@ -294,15 +292,7 @@ def _die_with_parent() -> None:
 class _Loop:
     """The loop process's state: controller, timing, goals, events."""
 
-    #: commands refused while the loop is inactive (lifecycle): a goal accepted then would
-    #: start from a stale state at activation
-    NEEDS_ACTIVE = frozenset({"submit", "stage", "enable", "reset", "home"})
-
     def __init__(self, spec: LoopSpec, cmd, events: _EventPipe) -> None:
-        from par4_driver.control.controller import Controller
-        from par4_driver.hardware.interface import load_plugin
-        from par4_driver.model.config import load_robot_config
-
         self.spec = spec
         self.cmd = cmd  # replies go out on it; commands come in through self.commands
         self.commands = _CommandReader(cmd)
@@ -319,69 +309,72 @@ class _Loop:
         self.next_id = 1
         self.n_events = 0
         self.n_faults = 0
-        self.deferred: tuple[float, str] | None = None  # (deadline, command) awaiting the stop
+        # (deadline, command): a Deactivate or Shutdown waiting for the controlled stop
+        self.deferred: tuple[float, pr.Deactivate | pr.Shutdown] | None = None
         self.staged: dict[str, Any] | None = None  # a large plan arriving in parts
         self.ends: collections.Counter = collections.Counter()  # goal ends by result code name
 
     # ---- commands --------------------------------------------------------------------------
 
-    def handle(self, req: tuple, now: float) -> tuple | None:
-        """Run one command; return its reply (None: the reply comes later, see ``deferred``)."""
-        name, *args = req
+    def handle(self, cmd: pr.Command, now: float) -> pr.Ok | None:
+        """Run one command; return its reply (None: the reply comes later, see ``deferred``).
+
+        Raises:
+            GoalRejected, Par4Error, ...: the failure ``_reply`` answers with ``Err``.
+        """
         ctl = self.ctl
-        if name in self.NEEDS_ACTIVE and not self.active:
+        if cmd.NEEDS_ACTIVE and not self.active:
             why = "the driver is inactive (lifecycle): activate it first"
-            if name == "submit":
+            if isinstance(cmd, pr.Submit):
                 raise GoalRejected(ResultCode.NOT_ACTIVE, why)
-            if name == "enable":
-                return ("ok", (why, ctl.mode.value))
-            if name in ("reset", "home"):
-                return ("ok", why)
-        if name == "stage":  # a part of a large plan (see LoopClient.submit)
-            return ("ok", self._stage(*args))
-        if name == "submit":
-            plan: JointTrajectoryPlan = self._unstage() if args[0] is None else args[0]
-            goal = ctl.submit(plan, max(args[1], now))
-            gid = self.next_id
-            self.next_id += 1
-            self.goals[gid] = goal
-            return ("ok", (gid, goal.plan.start))
-        if name == "cancel":
-            goal = self.goals.get(args[0])
-            if goal is not None:
-                ctl.cancel(goal, now)
-            return ("ok", None)
-        if name == "stop":
-            ctl.stop(now, args[0])
-            return ("ok", ctl.mode.value)
-        if name == "enable":
-            msg = ctl.reset(now) or ctl.enable(now)
-            return ("ok", (msg, ctl.mode.value))
-        if name == "reset":
-            return ("ok", (ctl.reset(now), ctl.mode.value))
-        if name == "home":
-            return ("ok", ctl.home(now, np.asarray(args[0], dtype=float)))
-        if name == "params":
-            ctl.set_params(args[0])
-            return ("ok", None)
-        if name == "inject":
-            inject = getattr(self.hw, "inject", None)
-            if inject is None:
-                raise Par4Error("this hardware plugin takes no run-time parameters")
-            inject(**args[0])
-            return ("ok", None)
-        if name == "status":
-            return ("ok", self.status())
-        if name == "activate":
-            return ("ok", self.activate(now))
-        if name in ("deactivate", "shutdown"):
-            if not self.active:
-                self.running = name != "shutdown"
-                return ("ok", None)
-            ctl.stop(now, "driver deactivated")
-            self.deferred = (now + 1.0, name)
-            return None
-        raise Par4Error(f"unknown loop command {name!r}")
+            refused = CommandResult(Outcome.INACTIVE, why)
+            if isinstance(cmd, pr.Enable | pr.Reset):
+                return pr.Ok(pr.ModeResult(refused, ctl.mode))
+            return pr.Ok(refused)
+        match cmd:
+            case pr.Stage(offset, total, part):  # a part of a large plan (LoopClient.submit)
+                return pr.Ok(self._stage(offset, total, part))
+            case pr.Submit(plan, t_submit):
+                goal = ctl.submit(self._unstage() if plan is None else plan, max(t_submit, now))
+                gid = self.next_id
+                self.next_id += 1
+                self.goals[gid] = goal
+                return pr.Ok(pr.Submitted(gid, goal.plan.start))
+            case pr.Cancel(gid):
+                goal = self.goals.get(gid)
+                if goal is not None:
+                    ctl.cancel(goal, now)
+                return pr.Ok()
+            case pr.Stop(reason):
+                ctl.stop(now, reason)
+                return pr.Ok(ctl.mode)
+            case pr.Enable():
+                result = ctl.reset(now)
+                if result.ok:
+                    result = ctl.enable(now)
+                return pr.Ok(pr.ModeResult(result, ctl.mode))
+            case pr.Reset():
+                return pr.Ok(pr.ModeResult(ctl.reset(now), ctl.mode))
+            case pr.Home(joints):
+                return pr.Ok(ctl.home(now, np.asarray(joints, dtype=float)))
+            case pr.SetParams(params):
+                ctl.set_params(params)
+                return pr.Ok()
+            case pr.Inject(params):
+                self.hw.inject(**params)
+                return pr.Ok()
+            case pr.Status():
+                return pr.Ok(self.status())
+            case pr.Activate():
+                return pr.Ok(self.activate(now))
+            case pr.Deactivate() | pr.Shutdown():
+                if not self.active:
+                    self.running = not isinstance(cmd, pr.Shutdown)
+                    return pr.Ok()
+                ctl.stop(now, "driver deactivated")
+                self.deferred = (now + 1.0, cmd)
+                return None
+        raise Par4Error(f"unknown loop command {cmd!r}")
 
     def _stage(self, offset: int, total: int, part: dict[str, Any]) -> int:
         """Copy one part of a large plan into preallocated arrays (a bounded copy per period)."""
@@ -434,9 +427,8 @@ class _Loop:
         return msg
 
     def _finish_deferred(self, now: float) -> None:
-        from par4_driver.control.controller import Mode
-
-        deadline, name = self.deferred
+        assert self.deferred is not None
+        deadline, cmd = self.deferred
         if self.ctl.mode is Mode.STOPPING and now < deadline:
             return
         self.ctl.disable()
@@ -444,24 +436,25 @@ class _Loop:
         self.active = False
         self.deferred = None
         self._goal_events()
-        if name == "shutdown":
+        if isinstance(cmd, pr.Shutdown):
             self.running = False
-        self.cmd.send(("ok", None))
+        self.cmd.send(pr.encode(pr.Ok()))
 
-    def _reply(self, req: tuple, now: float) -> None:
+    def _reply(self, cmd: pr.Command, now: float) -> None:
+        reply: pr.Ok | pr.Err | None
         try:
-            reply = self.handle(req, now)
+            reply = self.handle(cmd, now)
         except GoalRejected as err:
-            reply = ("err", "GoalRejected", int(err.code), str(err))
+            reply = pr.Err("GoalRejected", int(err.code), str(err))
         except Exception as err:  # every failure is an answer, never a dead loop
-            reply = ("err", type(err).__name__, None, str(err))
+            reply = pr.Err(type(err).__name__, None, str(err))
         if reply is not None:
-            self.cmd.send(reply)
+            self.cmd.send(pr.encode(reply))
 
     # ---- loop ------------------------------------------------------------------------------
 
     def log(self, level: str, text: str) -> None:
-        self.events.put(("log", level, _short(text)))
+        self.events.put(pr.LogEvent(level, _short(text)))
 
     def run(self) -> None:
         period = self.period
@@ -518,7 +511,7 @@ class _Loop:
             if k % js_every == 0 and self.ctl.measured is not None:
                 stamp = time.time_ns() - round((time.monotonic() - now) * 1e9)
                 q, qd, eff = self.ctl.measured
-                self.events.put(("js", stamp, q.tolist(), qd.tolist(), eff.tolist()))
+                self.events.put(pr.JointStateEvent(stamp, q.tolist(), qd.tolist(), eff.tolist()))
             self._output_events()
             if k % fb_every == 0:
                 self._feedback()
@@ -541,7 +534,7 @@ class _Loop:
             for t_mono, name, value in ev[self.n_events :]:
                 start = goal.plan.start if goal is not None else t_mono
                 stamp = time.time_ns() - round((time.monotonic() - t_mono) * 1e9)
-                self.events.put(("out", stamp, name, bool(value), max(t_mono - start, 0.0)))
+                self.events.put(pr.OutputEvent(stamp, name, bool(value), max(t_mono - start, 0.0)))
             self.n_events = len(ev)
 
     def _feedback(self) -> None:
@@ -552,7 +545,7 @@ class _Loop:
             if g is goal:
                 desired = tuple(a.tolist() for a in goal.desired)
                 actual = tuple(a.tolist() for a in goal.actual)
-                self.events.put(("fb", gid, desired, actual, float(goal.progress)))
+                self.events.put(pr.FeedbackEvent(gid, desired, actual, float(goal.progress)))
                 return
 
     def _goal_events(self) -> None:
@@ -571,8 +564,7 @@ class _Loop:
                 )
                 self.log(level, f"goal {gid} ended {goal.code.name}: {goal.message}")
             self.events.put(
-                (
-                    "done",
+                pr.GoalDoneEvent(
                     gid,
                     goal.status.value,
                     int(goal.code),
@@ -593,7 +585,7 @@ def _child_main(spec: LoopSpec, cmd, evt) -> None:
     try:
         loop = _Loop(spec, cmd, events)
     except Exception as err:
-        cmd.send(("err", type(err).__name__, None, str(err)))
+        cmd.send(pr.encode(pr.Err(type(err).__name__, None, str(err))))
         events.close()
         return
     # Full garbage collections stop the loop for milliseconds: collect rarely, and move the
@@ -602,7 +594,7 @@ def _child_main(spec: LoopSpec, cmd, evt) -> None:
     gc.set_threshold(50_000, 50, 100)
     gc.freeze()
     gc.callbacks.append(lambda phase, info: loop.stats.on_gc(phase, info))
-    cmd.send(("ok", {"hardware": {k: str(v) for k, v in loop.hw.status().items()}}))
+    cmd.send(pr.encode(pr.Ok({"hardware": {k: str(v) for k, v in loop.hw.status().items()}})))
     try:
         loop.run()
     finally:
@@ -618,7 +610,7 @@ class GoalProxy:
 
     gid: int
     start: float  # monotonic start time [s]
-    status: Any = None  # control.GoalStatus once done
+    status: GoalStatus | None = None  # once done
     code: ResultCode = ResultCode.SUCCESSFUL
     message: str = ""
     max_error: list[float] = field(default_factory=lambda: [0.0] * 4)
@@ -633,12 +625,16 @@ class GoalProxy:
 class LoopClient:
     """Starts the loop process and talks to it (commands, events, goals); node side.
 
-    ``on_event(item)`` is called from a reader thread for ``js``, ``out`` and ``log`` events,
-    and with ``("exit", exitcode)`` if the process ends without being asked to.
+    ``on_event(event)`` is called from a reader thread for ``JointStateEvent``, ``OutputEvent``
+    and ``LogEvent``, and with an ``ExitEvent`` if the process ends without being asked to
+    (feedback and goal ends update the ``GoalProxy`` of their goal).
     """
 
     def __init__(
-        self, spec: LoopSpec, on_event: Callable[[tuple], None], start_timeout: float = 60.0
+        self,
+        spec: LoopSpec,
+        on_event: Callable[[pr.Event], None],
+        start_timeout: float = 60.0,
     ) -> None:
         ctx = mp.get_context("spawn")  # never fork a process that runs DDS threads
         self._cmd, child_cmd = ctx.Pipe()
@@ -661,13 +657,14 @@ class LoopClient:
 
     # ---- commands --------------------------------------------------------------------------
 
-    def call(self, *req: Any, timeout: float = 10.0) -> Any:
-        """Send a command and return its value; raise ``GoalRejected`` / ``Par4Error``."""
+    def call(self, cmd: pr.Command, timeout: float = 10.0) -> Any:
+        """Send a command and return the value of its ``Ok`` (``protocol`` says which for each
+        command); raise ``GoalRejected`` / ``Par4Error`` for its ``Err``."""
         with self._lock:
             if not self.process.is_alive():
                 raise Par4Error(f"control loop process is not running (exit {self.exitcode})")
-            self._cmd.send(req)
-            return self._answer(timeout, req[0])
+            self._cmd.send(pr.encode(cmd))
+            return self._answer(timeout, cmd.TAG)
 
     def _answer(self, timeout: float, what: str) -> Any:
         deadline = time.monotonic() + timeout
@@ -679,15 +676,15 @@ class LoopClient:
             if time.monotonic() > deadline:
                 raise Par4Error(f"control loop process did not answer {what!r} in {timeout} s")
         try:
-            kind, *rest = self._cmd.recv()
+            reply = pr.decode(self._cmd.recv())
         except EOFError as err:
             raise Par4Error(f"control loop process closed its pipe during {what}") from err
-        if kind == "ok":
-            return rest[0]
-        err_kind, code, message = rest
-        if err_kind == "GoalRejected":
-            raise GoalRejected(ResultCode(code), message)
-        raise Par4Error(message)
+        if isinstance(reply, pr.Ok):
+            return reply.value
+        assert isinstance(reply, pr.Err), reply
+        if reply.kind == "GoalRejected" and reply.code is not None:
+            raise GoalRejected(ResultCode(reply.code), reply.message)
+        raise Par4Error(reply.message)
 
     #: plans longer than this travel in parts of this many points (~40 KB pickled, within the
     #: 64 KB pipe buffer): the loop reads a command whole once it is there, while a larger one
@@ -706,31 +703,30 @@ class LoopClient:
         with self._goal_lock:
             if plan.t.size > self.STAGE_POINTS:
                 self._stage(plan)
-                gid, start = self.call("submit", None, now)
+                sub = self.call(pr.Submit(None, now))
             else:
-                gid, start = self.call("submit", plan, now)
-            proxy = GoalProxy(gid, start)
-            self._goals[gid] = proxy
+                sub = self.call(pr.Submit(plan, now))
+            proxy = GoalProxy(sub.goal_id, sub.start)
+            self._goals[sub.goal_id] = proxy
             return proxy
 
     def _stage(self, plan: JointTrajectoryPlan) -> None:
-        import dataclasses
-
         _, C, E = plan._coefficients()
         arrays = {"t": plan.t, "q": plan.q, "qd": plan.qd, "qdd": plan.qdd, "effort": plan.effort}
         arrays = {k: v for k, v in arrays.items() if v is not None} | {"C": C, "E": E}
         empty = np.zeros((0, 4))
-        meta = dataclasses.replace(plan, t=np.zeros(0), q=empty, qd=None, qdd=None, effort=None)
+        meta = replace(plan, t=np.zeros(0), q=empty, qd=None, qdd=None, effort=None)
         total, step = int(plan.t.size), self.STAGE_POINTS
         for offset in range(0, total, step):
             part = {k: v[offset : offset + step] for k, v in arrays.items()}
             part = {k: v for k, v in part.items() if v.shape[0] > 0}
             if offset == 0:
                 part["meta"] = meta
-            self.call("stage", offset, total, part)
+            self.call(pr.Stage(offset, total, part))
 
     def cancel(self, goal: GoalProxy) -> None:
-        self.call("cancel", goal.gid)
+        """Cancel a goal (see ``protocol.Cancel``)."""
+        self.call(pr.Cancel(goal.gid))
 
     @property
     def exitcode(self) -> int | None:
@@ -741,7 +737,7 @@ class LoopClient:
         self._closing = True
         if self.process.is_alive():
             with contextlib.suppress(Par4Error, BrokenPipeError, OSError):
-                self.call("shutdown", timeout=timeout)
+                self.call(pr.Shutdown(), timeout=timeout)
             self.process.join(timeout)
         if self.process.is_alive():
             self.process.terminate()
@@ -763,48 +759,49 @@ class LoopClient:
                     batch.append(self._evt.recv())
                 except (EOFError, OSError):
                     break
-            # only the newest joint state of a backlog is worth publishing
-            last_js = max((i for i, it in enumerate(batch) if it[0] == "js"), default=-1)
-            for i, it in enumerate(batch):
-                if it[0] == "js" and i != last_js:
+            # only the newest joint state of a backlog is worth publishing (decoded)
+            last_js = max((i for i, it in enumerate(batch) if it[0] == JS_TAG), default=-1)
+            for i, wire in enumerate(batch):
+                if wire[0] == JS_TAG and i != last_js:
                     continue
-                if it[0] in ("fb", "done"):
-                    self._goal_event(it)
-                else:
-                    try:
-                        self._on_event(it)
-                    except Exception as err:  # the reader must outlive any handler's failure
-                        print(f"par4_loop_reader: event {it[0]!r} handler failed: {err!r}")
+                event = pr.decode(wire)
+                if isinstance(event, pr.FeedbackEvent | pr.GoalDoneEvent):
+                    self._goal_event(event)
+                    continue
+                try:
+                    self._on_event(event)  # type: ignore[arg-type]
+                except Exception as err:  # the reader must outlive any handler's failure
+                    print(f"par4_loop_reader: event {event.TAG!r} handler failed: {err!r}")
         self._abort_open_goals(f"control loop process exited (code {self.process.exitcode})")
         if not self._closing:
             self.process.join(1.0)
-            self._on_event(("exit", self.process.exitcode))
+            self._on_event(pr.ExitEvent(self.process.exitcode))
 
-    def _goal_event(self, item: tuple) -> None:
+    def _goal_event(self, event: pr.FeedbackEvent | pr.GoalDoneEvent) -> None:
         with self._goal_lock:
-            proxy = self._goals.get(item[1])
+            proxy = self._goals.get(event.goal_id)
             if proxy is None:  # a goal whose submit call gave up waiting: nobody to tell
                 return
-            self._apply(proxy, item)
-            if item[0] == "done":
-                del self._goals[item[1]]
+            self._apply(proxy, event)
+            if isinstance(event, pr.GoalDoneEvent):
+                del self._goals[event.goal_id]
 
     @staticmethod
-    def _apply(proxy: GoalProxy, item: tuple) -> None:
-        from par4_driver.control.controller import GoalStatus
-
-        if item[0] == "fb":
-            proxy.desired, proxy.actual, proxy.progress = item[2], item[3], item[4]
+    def _apply(proxy: GoalProxy, event: pr.FeedbackEvent | pr.GoalDoneEvent) -> None:
+        if isinstance(event, pr.FeedbackEvent):
+            proxy.desired, proxy.actual, proxy.progress = (
+                event.desired,
+                event.actual,
+                event.progress,
+            )
             return
-        _, _, status, code, message, max_error, final_error, started_at = item
-        proxy.status, proxy.code, proxy.message = GoalStatus(status), ResultCode(code), message
-        proxy.max_error, proxy.final_error = max_error, final_error
-        proxy.started_at = started_at
+        proxy.status, proxy.code = GoalStatus(event.status), ResultCode(event.code)
+        proxy.message = event.message
+        proxy.max_error, proxy.final_error = event.max_error, event.final_error
+        proxy.started_at = event.started_at
         proxy.done.set()
 
     def _abort_open_goals(self, why: str) -> None:
-        from par4_driver.control.controller import GoalStatus
-
         with self._goal_lock:
             for proxy in self._goals.values():
                 if not proxy.done.is_set():

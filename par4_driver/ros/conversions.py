@@ -10,14 +10,14 @@ from geometry_msgs.msg import PoseStamped, Quaternion
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from par4_driver.control.execution import (
-    JOINT_NAMES,
-    ExecutionLimits,
     GoalRejected,
     JointTrajectoryPlan,
     ResultCode,
     plan_from_points,
 )
 from par4_driver.control.validation import GoalBounds
+from par4_driver.model.config import JOINT_NAMES
+from par4_driver.model.limits import JointLimitSet
 
 __all__ = [
     "duration_to_seconds",
@@ -60,7 +60,7 @@ def pose_stamped(stamp: Time, frame: str, X: np.ndarray, tool_yaw: float) -> Pos
 
 def plan_from_msg(
     traj: JointTrajectory,
-    limits: ExecutionLimits,
+    limits: JointLimitSet,
     *,
     outputs=(),
     known_outputs=(),

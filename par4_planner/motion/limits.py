@@ -1,6 +1,8 @@
 """Limit check of a resolved trajectory: joint position, speed, acceleration and motor torque.
 
-A rejection names the limit, the joint, the time and the value, e.g.
+The limits are the robot's joint-limit type, ``JointLimitSet`` (``par4_driver.model.limits``,
+re-exported here), the one the driver validates goals against. A rejection names the limit,
+the joint, the time and the value, e.g.
 ``joint_2 speed 60.10 rad/s exceeds 54.90 rad/s at t = 0.0530 s``.
 """
 
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from par4_driver.errors import PlanningError
-from par4_driver.model.config import RobotConfig
+from par4_driver.model.limits import JointLimitSet
 from par4_planner.motion.trajectory import TrajectorySamples
 
 __all__ = [
@@ -21,29 +23,6 @@ __all__ = [
     "check_limits",
     "require_within_limits",
 ]
-
-
-@dataclass(frozen=True, slots=True)
-class JointLimitSet:
-    """The limits a trajectory must respect (same for every joint), SI units."""
-
-    position_min: float
-    position_max: float
-    speed: float
-    acceleration: float
-    torque: float
-
-    @classmethod
-    def from_config(cls, config: RobotConfig, *, torque: float | None = None) -> JointLimitSet:
-        """Joint limits of the config; torque defaults to the drives' peak rating."""
-        jl, dr = config.joint_limits, config.drives
-        return cls(
-            jl.position_min,
-            jl.position_max,
-            min(jl.velocity_max, dr.speed_max),
-            jl.acceleration_max,
-            dr.torque_peak if torque is None else torque,
-        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,7 +59,7 @@ def check_limits(
     out: list[LimitViolation] = []
     checks = [
         ("position", samples.q, "rad", None),
-        ("speed", np.abs(samples.qd), "rad/s", limits.speed),
+        ("speed", np.abs(samples.qd), "rad/s", limits.velocity),
         ("acceleration", np.abs(samples.qdd), "rad/s^2", limits.acceleration),
         ("torque", np.abs(samples.tau), "N m", limits.torque),
     ]

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from par4_driver.control.moves import (
     AxisLimits,
     JointMove,
+    MoveLimits,
     RuckigTrajectory,
     ruckig_trajectory,
 )
@@ -86,14 +87,15 @@ class RuckigCartesianTrajectory(_RuckigMove):
 def joint_move(
     q0: ArrayLike,
     q1: ArrayLike,
-    limits: AxisLimits,
+    limits: MoveLimits,
     dynamics: Dynamics,
     *,
     qd0: ArrayLike | None = None,
     qdd0: ArrayLike | None = None,
     qd1: ArrayLike | None = None,
 ) -> RuckigJointTrajectory:
-    """Time-optimal jerk-limited joint move from any state (q0, q̇0, q̈0) to (q1, q̇1, 0)."""
+    """Time-optimal jerk-limited joint move from any state (q0, q̇0, q̈0) to (q1, q̇1, 0);
+    ``limits``: a ``JointLimitSet`` (velocity, acceleration, jerk) or per-joint ``AxisLimits``."""
     move = _joint_move(q0, q1, limits, qd0=qd0, qdd0=qdd0, qd1=qd1)
     return RuckigJointTrajectory(move, dynamics)
 
@@ -102,7 +104,7 @@ def stop_move(
     q: ArrayLike,
     qd: ArrayLike,
     qdd: ArrayLike,
-    limits: AxisLimits,
+    limits: MoveLimits,
     dynamics: Dynamics,
     *,
     torque_limit: float | None = None,
@@ -117,7 +119,7 @@ def stop_move(
     Raises:
         PlanningError: no stop within the torque limit (e.g. the start state already exceeds it).
     """
-    lim = limits
+    lim = AxisLimits.of(limits)  # per joint: the deceleration is lowered joint by joint
     for _ in range(12):
         traj = RuckigJointTrajectory(_stop_move(q, qd, qdd, lim), dynamics, payload)
         if torque_limit is None:

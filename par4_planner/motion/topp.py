@@ -37,6 +37,7 @@ from par4_driver.errors import PlanningError
 from par4_driver.model.config import Payload, RobotConfig
 from par4_driver.model.dynamics import Dynamics
 from par4_driver.model.kinematics import Kinematics
+from par4_driver.model.limits import JointLimitSet
 from par4_planner.motion.paths import CompositePath
 from par4_planner.motion.timelaws import CubicLaw, TimeLaw, adaptive_law_on_path
 from par4_planner.motion.trajectory import resolve_joints
@@ -59,23 +60,31 @@ LIMIT_TOLERANCE = 1e-6
 
 @dataclass(frozen=True, slots=True)
 class ToppLimits:
-    """Limits for the time-optimal law (SI units; None = from the robot config or unbounded).
+    """Bounds of the time-optimal law: the path's Cartesian bounds, and the joint limits.
 
     Attributes:
         a_max: Cartesian acceleration bound incl. centripetal [m/s²].
         j_max: bound on the *path* jerk |s⃛| [m/s³]. The tool's Cartesian jerk adds the
             curvature terms 3 p'' ṡ s̈ + p''' ṡ³ and exceeds it at low values (7.4× at 5e3 on the
             Adept cycle, within it from 5e4 up): use ``cartesian_jerk`` to bound that.
+        torque: motor torque bound [N·m] (None: the joint limits' torque); it overrides
+            ``joints.torque`` (the bound a torque-minimal search lowers).
         cartesian_jerk: bound on the tool's Cartesian jerk ‖x⃛‖ [m/s³] (None: not bounded).
-        joint_speed, joint_acceleration [rad/s, rad/s²], torque [N·m].
+        joints: the joint limits whose velocity, acceleration and torque hold along the path
+            (None: the robot's, ``JointLimitSet.from_config``: the type the driver validates
+            goals with).
     """
 
     a_max: float = 150.0
     j_max: float = 1e5
-    joint_speed: float | None = None
-    joint_acceleration: float | None = None
     torque: float | None = None
     cartesian_jerk: float | None = None
+    joints: JointLimitSet | None = None
+
+    def joint_limits(self, config: RobotConfig) -> JointLimitSet:
+        """The joint limits the law holds to on ``config``'s robot (``torque`` applied)."""
+        base = self.joints if self.joints is not None else JointLimitSet.from_config(config)
+        return base if self.torque is None else replace(base, torque=self.torque)
 
 
 @dataclass(frozen=True)
@@ -125,17 +134,8 @@ class PathConstraints:
         C = dyn.torques(X, zero, zero, q, zero, zero, payload=payload) + p.f_s * sign
         A = dyn.torques(X, zero, X1, q, zero, q1, payload=payload) - C + p.f_s * sign
         B = dyn.torques(X, X1, X2, q, q1, q2, payload=payload) - C - p.f_v * q1
-        tau = limits.torque if limits.torque is not None else config.drives.torque_peak
-        qdd = (
-            limits.joint_acceleration
-            if limits.joint_acceleration is not None
-            else config.joint_limits.acceleration_max
-        )
-        qd = (
-            limits.joint_speed
-            if limits.joint_speed is not None
-            else min(config.joint_limits.velocity_max, config.drives.speed_max)
-        )
+        jl = limits.joint_limits(config)
+        tau, qdd, qd = jl.torque, jl.acceleration, jl.velocity
         rows_A = np.hstack([A, q1])
         rows_B = np.hstack([B, q2])
         rows_F = np.hstack([p.f_v * q1, np.zeros_like(q1)])
@@ -704,7 +704,7 @@ def torque_minimal_law(
         raise PlanningError(f"torque-minimal law: duration {duration} s must be finite and > 0")
     kin = kin or Kinematics(config)
     dyn = dyn or Dynamics(config, kin)
-    hi = limits.torque if limits.torque is not None else config.drives.torque_peak
+    hi = limits.joint_limits(config).torque
 
     def solve(tau: float) -> CubicLaw | None:
         try:

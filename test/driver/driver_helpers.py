@@ -152,5 +152,5 @@ def make_controller(dyn: Dynamics, fidelity: str = "ideal", **params):
     hw.activate()
     ctl = Controller(dyn.config, hw, ControllerParams(**params))
     ctl.step(0.0)
-    assert ctl.enable(0.0) == ""
+    assert ctl.enable(0.0).ok
     return ctl, hw

@@ -158,7 +158,7 @@ def test_stalled_axis_trips_the_watchdog_and_reset_recovers(dyn) -> None:
     assert "joint_2 following error" in goal.message
     assert ctl.mode in (Mode.IDLE, Mode.FAULT)
     hw.inject(stall_axis=0)
-    assert ctl.reset(t) == ""
+    assert ctl.reset(t).ok
     assert ctl.mode is Mode.IDLE
     X = dyn.kin.pose_from_joints(ctl.desired[0])
     back = plan_move(

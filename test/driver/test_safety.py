@@ -18,6 +18,7 @@ from par4_driver.control.execution import (
     check_tolerances,
     plan_from_points,
 )
+from par4_driver.control.outcomes import Outcome
 from par4_driver.model.config import JOINT_NAMES
 from par4_planner.motion.cycle import Law, MoveOptions, plan_move
 
@@ -210,17 +211,19 @@ def test_enable_after_a_fault_says_what_is_still_wrong(dyn) -> None:
     hw.inject(encoder_dropout=True)
     t = run(ctl, 0.0, 0.01)
     assert ctl.mode is Mode.FAULT
-    msg = ctl.reset(t)
-    assert "encoder dropout" in msg
+    res = ctl.reset(t)
+    assert res.outcome is Outcome.FAULT_PERSISTS
+    assert "encoder dropout" in res.message
     assert ctl.mode is Mode.FAULT
+    assert ctl.enable(t).outcome is Outcome.IN_FAULT  # enable alone never clears a fault
     hw.inject(encoder_dropout=False)
     t = run(ctl, t, t + 0.01)
-    assert ctl.reset(t) == ""
+    assert ctl.reset(t).ok
     assert ctl.mode is Mode.IDLE
     # a simulated robot driven into a state no mechanism can be in: reset re-initialises it
     hw.q = hw.q + np.array([0.6, 0, 0, 0])
     t = run(ctl, t, t + 0.01)
-    assert ctl.reset(t) == ""
+    assert ctl.reset(t).ok
     assert hw.simulator_resets == 1
     q0 = ctl.desired[0]
     goal = ctl.submit(points(ctl, [1.0], [q0 + 0.0], [np.zeros(4)]), t)

@@ -87,7 +87,7 @@ def test_random_goals_are_refused_or_executed_within_every_limit(dyn, first, sec
     hw.activate()
     ctl = Controller(dyn.config, hw, ControllerParams())
     ctl.step(0.0)
-    assert ctl.enable(0.0) == ""
+    assert ctl.enable(0.0).ok
     lim = ctl.limits
     t = 0.0
     log = []

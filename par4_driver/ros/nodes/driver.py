@@ -44,6 +44,7 @@ from par4_driver.control.execution import GoalRejected, ResultCode, check_tolera
 from par4_driver.control.validation import GoalBounds
 from par4_driver.errors import Par4Error
 from par4_driver.hardware.interface import available_plugins, load_plugin
+from par4_driver.loop import protocol as pr
 from par4_driver.loop.process import GoalProxy, LoopClient, LoopSpec
 from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
 from par4_driver.model.kinematics import Kinematics
@@ -295,7 +296,7 @@ class DriverNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            msg = self.loop.call("activate")
+            msg = self.loop.call(pr.Activate()).message
         except Par4Error as err:
             self.get_logger().error(f"activate failed: hardware: {err}")
             return TransitionCallbackReturn.FAILURE
@@ -304,7 +305,7 @@ class DriverNode(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.loop.call("deactivate")
+            self.loop.call(pr.Deactivate())
         except Par4Error as err:
             self.get_logger().error(f"deactivate: {err}")
             return TransitionCallbackReturn.FAILURE
@@ -326,36 +327,35 @@ class DriverNode(LifecycleNode):
 
     # ---- events from the loop process --------------------------------------------------------
 
-    def _on_loop_event(self, item: tuple) -> None:
+    def _on_loop_event(self, item: pr.Event) -> None:
         if not self.context.ok():  # shutting down (Ctrl-C): the loop is stopping the robot
             return
-        kind = item[0]
-        if kind == "js":
-            _, stamp_ns, q, qd, effort = item
+        if isinstance(item, pr.JointStateEvent):
+            stamp_ns, q, qd, effort = item.stamp_ns, item.position, item.velocity, item.effort
             msg = JointState()
             msg.header.stamp = Time(nanoseconds=stamp_ns).to_msg()  # when the hardware was read
             msg.name = self.joint_names
             msg.position, msg.velocity, msg.effort = q, qd, effort
             self.pub_js.publish(msg)
-        elif kind == "out":
-            _, stamp_ns, name, value, tfs = item
+        elif isinstance(item, pr.OutputEvent):
+            stamp_ns, name, value, tfs = item.stamp_ns, item.name, item.value, item.time_from_start
             msg = OutputSwitch(name=name, value=value, time_from_start=seconds_to_duration(tfs))
             msg.header.stamp = Time(nanoseconds=stamp_ns).to_msg()  # when the loop switched it
             self.pub_out.publish(msg)
-        elif kind == "log":
+        elif isinstance(item, pr.LogEvent):
             # one call site per severity: rclpy refuses a call site that changes severity
             log = self.get_logger()
-            level, text = item[1], item[2]
+            level, text = item.level, item.text
             if level == "error":
                 log.error(text)
             elif level == "warning":
                 log.warning(text)
             else:
                 log.info(text)
-        elif kind == "exit":
+        elif isinstance(item, pr.ExitEvent):
             self.get_logger().error(
-                f"control loop process exited unexpectedly (code {item[1]}): the robot is not "
-                "controlled; cleanup and configure the driver again"
+                f"control loop process exited unexpectedly (code {item.exitcode}): the robot is "
+                "not controlled; cleanup and configure the driver again"
             )
 
     # ---- goals -------------------------------------------------------------------------------
@@ -539,10 +539,10 @@ class DriverNode(LifecycleNode):
         hw = {n[len("hardware.") :]: v for n, v in changes.items() if n.startswith("hardware.")}
         try:
             if hw:
-                self.loop.call("inject", hw)
+                self.loop.call(pr.Inject(hw))
                 self.get_logger().warning(f"hardware parameters changed at run time: {hw}")
             if st["params"] != self.params:
-                self.loop.call("params", st["params"])
+                self.loop.call(pr.SetParams(st["params"]))
                 self.params = st["params"]
                 self.checker = motion_checker(self.config, self.params)
         except Par4Error as err:
@@ -552,34 +552,34 @@ class DriverNode(LifecycleNode):
 
     # ---- services ----------------------------------------------------------------------------
 
-    def _service(self, res: Trigger.Response, *req) -> object | None:
+    def _service(self, res: Trigger.Response, cmd: pr.Command) -> object | None:
         """Run a loop command for a Trigger service; None (and ``res`` filled) when it failed."""
         if self.loop is None:
             res.success, res.message = False, "driver is not configured (lifecycle: unconfigured)"
             return None
         try:
-            return self.loop.call(*req)
+            return self.loop.call(cmd)
         except Par4Error as err:
             res.success, res.message = False, str(err)
             return None
 
     def _on_enable(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        out = self._service(res, "enable")
+        out = self._service(res, pr.Enable())
         if out is not None:
-            msg, mode = out
-            res.success, res.message = not msg, msg or f"enabled ({mode})"
+            msg, mode = out.result.message, out.mode.value
+            res.success, res.message = out.result.ok, msg or f"enabled ({mode})"
         return res
 
     def _on_stop(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        mode = self._service(res, "stop", "stop service")
+        mode = self._service(res, pr.Stop("stop service"))
         if mode is not None:
-            res.success, res.message = True, f"stopping ({mode})"
+            res.success, res.message = True, f"stopping ({mode.value})"
         return res
 
     def _on_home(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        msg = self._service(res, "home", self.home_joints.tolist())
-        if msg is not None:
-            res.success, res.message = not msg, msg or "homing"
+        out = self._service(res, pr.Home(self.home_joints.tolist()))
+        if out is not None:
+            res.success, res.message = out.ok, out.message or "homing"
         return res
 
     # ---- diagnostics -------------------------------------------------------------------------
@@ -589,7 +589,7 @@ class DriverNode(LifecycleNode):
         if loop is None:
             return
         try:
-            st = loop.call("status", timeout=2.0)
+            st = loop.call(pr.Status(), timeout=2.0)
         except Par4Error as err:
             st = {"mode": "fault", "reason": str(err), "max_following_error": float("nan")}
             st |= {"hardware": {}, "loop": {}}
