@@ -193,7 +193,8 @@ class _EventPipe:
         self.broken = False
 
     def put(self, event: pr.Event) -> None:
-        self.flush()
+        if self.backlog:
+            self.flush()
         item = pr.encode(event)
         if self.backlog or not self._write(item):
             if item[0] == JS_TAG:
@@ -244,6 +245,9 @@ class _CommandReader:
     def __init__(self, conn) -> None:
         self.sock = socket.socket(fileno=os.dup(conn.fileno()))
         self.buf = bytearray()
+        # asking poll first is cheaper than a recv that fails (0.6 vs 1.5 µs, every period)
+        self._poll = select.poll()
+        self._poll.register(self.sock, select.POLLIN)
 
     def wait(self, timeout: float) -> None:
         """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
@@ -251,6 +255,8 @@ class _CommandReader:
 
     def take(self) -> list[pr.Command]:
         """The commands complete by now, in order (raises EOFError when the node is gone)."""
+        if not self._poll.poll(0):  # nothing came (a closed pipe polls readable: EOF below)
+            return []
         while True:
             try:
                 data = self.sock.recv(1 << 16, socket.MSG_DONTWAIT)

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from operator import attrgetter
 from typing import Any, ClassVar
 
 from par4_driver.control.controller import ControllerParams, Mode
@@ -361,22 +360,20 @@ _WIRE: tuple[type[Message], ...] = (
 _BY_TAG: dict[str, type[Message]] = {cls.TAG: cls for cls in _WIRE}
 
 
-def _getter(cls: type[Message]) -> Callable[[Message], tuple[Any, ...]]:
+def _encoder(cls: type[Message]) -> Callable[[Message], tuple[Any, ...]]:
+    """``lambda m: (TAG, m.field_1, ..., m.field_n)`` for ``cls``, compiled once: half the cost
+    of a generic getter (the loop encodes a joint state every few periods)."""
     names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-    if not names:
-        return lambda _m: ()
-    if len(names) == 1:
-        one = attrgetter(names[0])
-        return lambda m: (one(m),)
-    return attrgetter(*names)
+    body = "".join(f", m.{n}" for n in names)
+    return eval(f"lambda m: ({cls.TAG!r}{body})")  # type: ignore[no-any-return]
 
 
-_FIELDS = {cls: _getter(cls) for cls in _WIRE}
+_ENCODERS = {cls: _encoder(cls) for cls in _WIRE}
 
 
 def encode(msg: Message) -> tuple[Any, ...]:
     """The wire form of ``msg``: ``(TAG, *fields)`` in declaration order."""
-    return (msg.TAG, *_FIELDS[type(msg)](msg))
+    return _ENCODERS[type(msg)](msg)
 
 
 def decode(wire: tuple[Any, ...]) -> Message:
