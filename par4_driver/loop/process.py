@@ -409,6 +409,7 @@ class _Loop:
         return plan
 
     def status(self) -> dict[str, Any]:
+        """The ``Status`` reply: mode, reason, goal ends, faults, hardware, loop statistics."""
         ctl = self.ctl
         return {
             "mode": ctl.mode.value,
@@ -420,7 +421,8 @@ class _Loop:
             "loop": self.stats.summary() if self.active else {},
         }
 
-    def activate(self, now: float) -> str:
+    def activate(self, now: float) -> CommandResult:
+        """Activate the hardware and enable the controller on the state read now."""
         self.hw.activate()
         self.ctl.disable()  # whatever was enabled before: hold the state read now
         self.ctl.step(now)  # read the joint state the controller will hold

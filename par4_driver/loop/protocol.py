@@ -364,8 +364,8 @@ def _encoder(cls: type[Message]) -> Callable[[Message], tuple[Any, ...]]:
     """``lambda m: (TAG, m.field_1, ..., m.field_n)`` for ``cls``, compiled once: half the cost
     of a generic getter (the loop encodes a joint state every few periods)."""
     names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-    body = "".join(f", m.{n}" for n in names)
-    return eval(f"lambda m: ({cls.TAG!r}{body})")  # type: ignore[no-any-return]
+    body = "".join(f" m.{n}," for n in names)
+    return eval(f"lambda m: ({cls.TAG!r},{body})")  # type: ignore[no-any-return]
 
 
 _ENCODERS = {cls: _encoder(cls) for cls in _WIRE}
