@@ -13,6 +13,7 @@ test: setup
 lint: setup
 	@$(RUN) ruff check .
 	@$(RUN) ruff format --check .
+	@$(RUN) mypy  # the ROS-free packages ([tool.mypy] in pyproject.toml)
 
 format: setup
 	@$(RUN) ruff format .

@@ -84,7 +84,7 @@ else
         # Full ROS install: ROS, numpy and colcon come from the system; only add what it lacks.
         say "installing the non-ROS tools next to /opt/ros/jazzy"
         "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
-            ruckig rosbags ruff pytest scipy matplotlib \
+            ruckig rosbags ruff mypy types-PyYAML pytest scipy matplotlib \
             || die "pip install failed (see above)."
     fi
     mkdir -p "$STAMPS"

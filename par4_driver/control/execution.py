@@ -15,6 +15,7 @@ is no jump in any of the three.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -94,7 +95,7 @@ class JointTrajectoryPlan:
     goal_time_tolerance: float = 0.5
     lead: JointTrajectoryPlan | None = None
     checked: bool = False
-    _coef: tuple | None = field(default=None, init=False, repr=False, compare=False)
+    _coef: tuple[F64, F64, F64] | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def duration(self) -> float:
@@ -189,7 +190,11 @@ class JointTrajectoryPlan:
         eff = np.zeros(4) if self.effort is None else self.effort[-1]
         if n is None:
             return q.copy(), qd.copy(), qdd.copy(), eff.copy()
-        return tuple(np.repeat(a[None], n, axis=0) for a in (q, qd, qdd, eff))
+
+        def rows(a: F64) -> F64:
+            return np.repeat(a[None], n, axis=0)
+
+        return rows(q), rows(qd), rows(qdd), rows(eff)
 
     def _sample_scalar(self, x: float) -> tuple[F64, F64, F64, F64]:
         if self.t.size == 1 or x >= self.t[-1]:
@@ -302,7 +307,7 @@ def plan_from_points(
     efforts: list[list[float]],
     limits: JointLimitSet,
     *,
-    outputs: list[tuple[float, str, bool]] = (),
+    outputs: Sequence[tuple[float, str, bool]] = (),
     known_outputs: tuple[str, ...] = (),
     names: tuple[str, ...] = JOINT_NAMES,
     max_points: int = 100_000,
@@ -356,7 +361,9 @@ def plan_from_points(
             f"point {k - 1} at {t[k - 1]:.6f} s",
         )
     order = [jn.index(name) for name in names]
-    q = _arr(positions, "positions", 4, True, t)[:, order]
+    q_given = _arr(positions, "positions", 4, True, t)
+    assert q_given is not None  # required: _arr raised otherwise
+    q = q_given[:, order]
     qd = _arr(velocities, "velocities", 4, False, t)
     qdd = _arr(accelerations, "accelerations", 4, False, t)
     eff = _arr(efforts, "efforts", 4, False, t)

@@ -60,7 +60,7 @@ class AxisLimits:
         Raises:
             PlanningError: a bound that is not finite and > 0 (Ruckig needs all three).
         """
-        out = []
+        out: list[list[float]] = []
         for name, val in (
             ("velocity", self.velocity),
             ("acceleration", self.acceleration),
@@ -69,7 +69,7 @@ class AxisLimits:
             arr = np.broadcast_to(np.asarray(val, dtype=float), (dofs,))
             if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
                 raise PlanningError(f"ruckig: {name} limits {arr.tolist()} must be finite and > 0")
-            out.append(arr.tolist())
+            out.append([float(v) for v in arr])
         return out[0], out[1], out[2]
 
 
@@ -81,7 +81,7 @@ def _state(a: ArrayLike | None, dofs: int, name: str) -> list[float]:
     arr = np.zeros(dofs) if a is None else np.asarray(a, dtype=float)
     if arr.shape != (dofs,) or not np.all(np.isfinite(arr)):
         raise PlanningError(f"ruckig: {name} must be {dofs} finite values, got {np.asarray(a)}")
-    return arr.tolist()
+    return [float(v) for v in arr]
 
 
 def _calculate(inp: InputParameter, dofs: int) -> RuckigTrajectory:

@@ -76,7 +76,7 @@ class JointCommand:
     #: the set-point trajectory beyond this command: ``ahead(t)`` → (q, q̇, q̈, effort) at
     #: monotonic time t, for a drive that interpolates on its own when the master's next
     #: command is late (a buffered / PVT mode gets the next segment); None: it extrapolates
-    ahead: Callable[[float], tuple] | None = None
+    ahead: Callable[[float], tuple[F64, F64, F64, F64]] | None = None
 
 
 class HardwareInterface(abc.ABC):

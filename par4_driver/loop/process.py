@@ -35,12 +35,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from par4_driver.control.controller import Controller, ControllerParams, GoalStatus, Mode
+from par4_driver.control.controller import Controller, ControllerParams, Goal, GoalStatus, Mode
 from par4_driver.control.execution import GoalRejected, JointTrajectoryPlan, ResultCode
 from par4_driver.control.outcomes import CommandResult, Outcome
 from par4_driver.errors import Par4Error
@@ -112,7 +113,7 @@ class LoopStats:
     #: node, or a host stall that landed in it (this machine: a few a minute above 5 ms)
     COMMAND_SLOW = 5e-3
 
-    def on_gc(self, phase: str, info: dict) -> None:
+    def on_gc(self, phase: str, info: dict[str, Any]) -> None:
         """``gc.callbacks`` hook: time every collection."""
         if phase == "start":
             self._gc_t0 = time.perf_counter()
@@ -184,11 +185,11 @@ class _EventPipe:
 
     MAX_FRAME = select.PIPE_BUF
 
-    def __init__(self, conn) -> None:
+    def __init__(self, conn: Connection) -> None:
         self.conn = conn  # kept open by this object
         self.fd = conn.fileno()
         os.set_blocking(self.fd, False)
-        self.backlog: collections.deque = collections.deque()
+        self.backlog: collections.deque[tuple[Any, ...]] = collections.deque()
         self.dropped = 0
         self.broken = False
 
@@ -206,7 +207,7 @@ class _EventPipe:
         while self.backlog and self._write(self.backlog[0]):
             self.backlog.popleft()
 
-    def _write(self, item: tuple) -> bool:
+    def _write(self, item: tuple[Any, ...]) -> bool:
         if self.broken:
             return True  # the node is gone: nothing to tell
         data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
@@ -242,7 +243,7 @@ class _CommandReader:
     writes them: 4-byte big-endian length (or -1 and an 8-byte length), then the pickle.
     """
 
-    def __init__(self, conn) -> None:
+    def __init__(self, conn: Connection) -> None:
         self.sock = socket.socket(fileno=os.dup(conn.fileno()))
         self.buf = bytearray()
         # asking poll first is cheaper than a recv that fails (0.6 vs 1.5 µs, every period)
@@ -267,7 +268,7 @@ class _CommandReader:
             self.buf += data
             if len(data) < 1 << 16:
                 break
-        out = []
+        out: list[pr.Command] = []
         buf = self.buf
         while len(buf) >= 4:
             (n,) = struct.unpack_from("!i", buf)
@@ -279,7 +280,10 @@ class _CommandReader:
                 head = 12
             if len(buf) < head + n:
                 break
-            out.append(pr.decode(pickle.loads(bytes(buf[head : head + n]))))
+            cmd = pr.decode(pickle.loads(bytes(buf[head : head + n])))
+            if not isinstance(cmd, pr.Command):
+                raise Par4Error(f"the node sent {cmd!r}, not a command")
+            out.append(cmd)
             del buf[: head + n]
         return out
 
@@ -298,7 +302,7 @@ def _die_with_parent() -> None:
 class _Loop:
     """The loop process's state: controller, timing, goals, events."""
 
-    def __init__(self, spec: LoopSpec, cmd, events: _EventPipe) -> None:
+    def __init__(self, spec: LoopSpec, cmd: Connection, events: _EventPipe) -> None:
         self.spec = spec
         self.cmd = cmd  # replies go out on it; commands come in through self.commands
         self.commands = _CommandReader(cmd)
@@ -311,14 +315,14 @@ class _Loop:
         self.active = False
         self.running = True
         self.stats = LoopStats(self.period)
-        self.goals: dict[int, Any] = {}
+        self.goals: dict[int, Goal] = {}
         self.next_id = 1
         self.n_events = 0
         self.n_faults = 0
         # (deadline, command): a Deactivate or Shutdown waiting for the controlled stop
         self.deferred: tuple[float, pr.Deactivate | pr.Shutdown] | None = None
         self.staged: dict[str, Any] | None = None  # a large plan arriving in parts
-        self.ends: collections.Counter = collections.Counter()  # goal ends by result code name
+        self.ends: collections.Counter[str] = collections.Counter()  # goal ends by code name
 
     # ---- commands --------------------------------------------------------------------------
 
@@ -347,9 +351,9 @@ class _Loop:
                 self.goals[gid] = goal
                 return pr.Ok(pr.Submitted(gid, goal.plan.start))
             case pr.Cancel(gid):
-                goal = self.goals.get(gid)
-                if goal is not None:
-                    ctl.cancel(goal, now)
+                target = self.goals.get(gid)
+                if target is not None:
+                    ctl.cancel(target, now)
                 return pr.Ok()
             case pr.Stop(reason):
                 ctl.stop(now, reason)
@@ -395,7 +399,7 @@ class _Loop:
                 shape = (total - (1 if key in ("C", "E") else 0), *chunk.shape[1:])
                 arr = st["arrays"][key] = np.empty(shape)
             arr[offset : offset + chunk.shape[0]] = chunk
-        return offset + next(iter(part.values())).shape[0]
+        return offset + int(next(iter(part.values())).shape[0])
 
     def _unstage(self) -> JointTrajectoryPlan:
         st, self.staged = self.staged, None
@@ -468,7 +472,7 @@ class _Loop:
         period = self.period
         js_every = max(1, round(self.spec.js_period / period))
         fb_every = max(1, round(self.spec.feedback_period / period))
-        recent: collections.deque = collections.deque()
+        recent: collections.deque[float] = collections.deque()
         k = 0
         next_t = t_work = time.monotonic()
         while self.running:
@@ -584,7 +588,7 @@ class _Loop:
             )
 
 
-def _child_main(spec: LoopSpec, cmd, evt) -> None:
+def _child_main(spec: LoopSpec, cmd: Connection, evt: Connection) -> None:
     """Entry point of the loop process."""
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the node stops the robot, then us
@@ -624,8 +628,8 @@ class GoalProxy:
     max_error: list[float] = field(default_factory=lambda: [0.0] * 4)
     final_error: list[float] = field(default_factory=lambda: [0.0] * 4)
     started_at: float | None = None  # monotonic time the trajectory started [s] (see Goal)
-    desired: tuple | None = None  # (q, q̇, q̈) lists
-    actual: tuple | None = None  # (q, q̇, effort) lists
+    desired: tuple[list[float], list[float], list[float]] | None = None  # (q, q̇, q̈)
+    actual: tuple[list[float], list[float], list[float]] | None = None  # (q, q̇, effort)
     progress: float = 0.0
     done: threading.Event = field(default_factory=threading.Event)
 
@@ -720,14 +724,14 @@ class LoopClient:
 
     def _stage(self, plan: JointTrajectoryPlan) -> None:
         _, C, E = plan._coefficients()
-        arrays = {"t": plan.t, "q": plan.q, "qd": plan.qd, "qdd": plan.qdd, "effort": plan.effort}
-        arrays = {k: v for k, v in arrays.items() if v is not None} | {"C": C, "E": E}
+        given = {"t": plan.t, "q": plan.q, "qd": plan.qd, "qdd": plan.qdd, "effort": plan.effort}
+        arrays = {k: v for k, v in given.items() if v is not None} | {"C": C, "E": E}
         empty = np.zeros((0, 4))
         meta = replace(plan, t=np.zeros(0), q=empty, qd=None, qdd=None, effort=None)
         total, step = int(plan.t.size), self.STAGE_POINTS
         for offset in range(0, total, step):
-            part = {k: v[offset : offset + step] for k, v in arrays.items()}
-            part = {k: v for k, v in part.items() if v.shape[0] > 0}
+            rows = {k: v[offset : offset + step] for k, v in arrays.items()}
+            part: dict[str, Any] = {k: v for k, v in rows.items() if v.shape[0] > 0}
             if offset == 0:
                 part["meta"] = meta
             self.call(pr.Stage(offset, total, part))

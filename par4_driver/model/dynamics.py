@@ -283,4 +283,4 @@ class Dynamics:
             E += 0.5 * m * np.sum(v**2, axis=1) + m * p.g * X[:, 2]
         E += 0.5 * pay.mass * np.sum(Xd[:, :3] ** 2, axis=1) + pay.mass * p.g * X[:, 2]
         E += 0.5 * self.rho2 * pay.inertia * Xd[:, 3] ** 2
-        return E
+        return np.asarray(E, dtype=float)

@@ -44,7 +44,8 @@ class IdentificationResult:
 
     def as_parameters(self, g: float = 9.81) -> DynamicParameters:
         """The identified χ as a ``DynamicParameters`` (for a config file)."""
-        return DynamicParameters(*(float(v) for v in self.chi), g=g)
+        i_act, m1, m2, gravity_moment, f_s, f_v = (float(v) for v in self.chi)
+        return DynamicParameters(i_act, m1, m2, gravity_moment, f_s, f_v, g)
 
 
 def filter_and_differentiate(

@@ -90,5 +90,6 @@ def singularity_margins(kin: Kinematics, X: ArrayLike, q: ArrayLike) -> Singular
         condition = svj[:, 0] / svj[:, -1]
     out = SingularityMargins(serial, parallel, internal, condition)
     if single:
-        return SingularityMargins(*(float(a[0]) for a in (serial, parallel, internal, condition)))
+        first = [float(a[0]) for a in (serial, parallel, internal, condition)]
+        return SingularityMargins(*first)  # type: ignore[arg-type]  # scalars for one pose
     return out

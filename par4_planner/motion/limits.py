@@ -72,13 +72,14 @@ def check_limits(
             bad = values > bound * (1 + tolerance)
         if np.any(bad):
             k, j = np.argwhere(bad)[0]
-            lim = bound
             if bound is None:
                 lim = (
                     limits.position_min
                     if values[k, j] < limits.position_min
                     else limits.position_max
                 )
+            else:
+                lim = bound
             out.append(
                 LimitViolation(
                     name, int(j) + 1, float(samples.t[k]), float(values[k, j]), float(lim), unit
