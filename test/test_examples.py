@@ -27,7 +27,12 @@ def test_every_example_is_numbered_documented_and_expected() -> None:
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs(path, tmp_path) -> None:
-    args = [str(tmp_path / "out.png")] if path.name == "01_model.py" else []
+    # 03 on the ideal mock: the servo mock on a loaded 2-core machine (the loop unscheduled for
+    # tens of ms) can exceed a path tolerance, which the example then reports, as it should
+    args = {
+        "01_model.py": [str(tmp_path / "out.png")],
+        "03_adept_cycle_on_the_mock.py": ["3", "ideal"],
+    }.get(path.name, [])
     res = subprocess.run(
         [sys.executable, str(path), *args],
         cwd=tmp_path,
@@ -40,5 +45,5 @@ def test_example_runs(path, tmp_path) -> None:
     assert res.returncode == 0, out
     for words in EXPECT[path.name]:
         assert words in out, (words, out)
-    if args:
+    if path.name == "01_model.py":
         assert (tmp_path / "out.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -30,9 +30,42 @@ from par4_driver.ros.conversions import point_msg
 from par4_msgs.action import ExecuteTrajectory
 from par4_planner.motion.trajectory import TrajectorySamples
 
-__all__ = ["StackClient", "installed_executable", "start_node"]
+__all__ = ["StackClient", "installed_executable", "start_node", "trajectory_msg"]
 
 JOINTS = list(JOINT_NAMES)
+
+
+def trajectory_msg(
+    samples: TrajectorySamples,
+    start: float | None = None,
+    *,
+    every: int = 1,
+    with_effort: bool = True,
+) -> JointTrajectory:
+    """A JointTrajectory of planned samples (times from 0), in the driver's joint order.
+
+    Args:
+        samples: resolved samples (``t``, ``q``, ``qd``, ``qdd``, ``tau``).
+        start: ROS time of the first point [s] (header.stamp); None: start on arrival.
+        every: keep every ``every``-th sample.
+        with_effort: send the planned torques as feed-forward efforts.
+    """
+    msg = JointTrajectory()
+    msg.joint_names = JOINTS
+    msg.points = [
+        point_msg(
+            samples.q[k],
+            samples.qd[k],
+            samples.qdd[k],
+            samples.tau[k] if with_effort else None,
+            samples.t[k],
+        )
+        for k in range(0, len(samples.t), every)
+    ]
+    if start is not None:
+        ns = round(start * 1e9)
+        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+    return msg
 
 
 def installed_executable(name: str) -> Path:
@@ -149,16 +182,8 @@ class StackClient:
     def trajectory(
         self, samples: TrajectorySamples, start: float | None = None
     ) -> JointTrajectory:
-        msg = JointTrajectory()
-        msg.joint_names = JOINTS
-        msg.points = [
-            point_msg(samples.q[k], samples.qd[k], samples.qdd[k], samples.tau[k], samples.t[k])
-            for k in range(len(samples.t))
-        ]
-        if start is not None:
-            ns = round(start * 1e9)
-            msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
-        return msg
+        """``trajectory_msg`` of the samples, stamped at ROS time ``start`` [s] if given."""
+        return trajectory_msg(samples, start)
 
     def send(self, traj: JointTrajectory, timeout: float = 10.0):
         goal = ExecuteTrajectory.Goal()

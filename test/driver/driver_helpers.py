@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from builtin_interfaces.msg import Time
 from rosutil import REPO, wait_until
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -14,10 +13,11 @@ from trajectory_msgs.msg import JointTrajectory
 from par4_driver.model.config import JOINT_NAMES
 from par4_driver.model.dynamics import Dynamics
 from par4_driver.ros.compat import ActionClient
-from par4_driver.ros.conversions import point_msg, seconds_to_duration
+from par4_driver.ros.conversions import seconds_to_duration
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import OutputSwitch, TimedOutput
 from par4_planner.motion.cycle import Law, MoveOptions, plan_move
+from par4_planner.ros.client import trajectory_msg as shared_trajectory_msg
 
 NODES_YAML = REPO / "config" / "nodes.yaml"
 JOINTS = list(JOINT_NAMES)
@@ -53,23 +53,12 @@ def trajectory_msg(
     every: int = 1,
     with_effort: bool = True,
 ) -> JointTrajectory:
-    """A JointTrajectory of planned samples (time from 0), optionally stamped in the future."""
-    msg = JointTrajectory()
-    msg.joint_names = JOINTS
-    for k in range(0, len(samples.t), every):
-        msg.points.append(
-            point_msg(
-                samples.q[k],
-                samples.qd[k],
-                samples.qdd[k],
-                samples.tau[k] if with_effort else None,
-                samples.t[k],
-            )
-        )
+    """A JointTrajectory of planned samples (time from 0), optionally stamped ``start_delay``
+    [s] after ``node``'s clock (the shared client's ``trajectory_msg``)."""
+    start = None
     if start_delay is not None:
-        ns = node.get_clock().now().nanoseconds + round(start_delay * 1e9)
-        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
-    return msg
+        start = (node.get_clock().now().nanoseconds + round(start_delay * 1e9)) * 1e-9
+    return shared_trajectory_msg(samples, start, every=every, with_effort=with_effort)
 
 
 def adept_from_home(dyn: Dynamics, law: Law = Law.TIME_OPTIMAL):
