@@ -54,14 +54,14 @@ class ConstantVelocity(Trajectory):
         self.payload = payload
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        n = t.size
+        tt: F64 = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        n = tt.size
         X = np.tile(self.X0, (n, 1))
-        X[:, :3] += t[:, None] * self.v
+        X[:, :3] += tt[:, None] * self.v
         Xd = np.zeros((n, 4))
         Xd[:, :3] = self.v
         zeros = np.zeros((n, 4))
-        return CartesianSamples(t, X, Xd, zeros, zeros.copy())
+        return CartesianSamples(tt, X, Xd, zeros, zeros.copy())
 
 
 class Sequence(Trajectory):
@@ -90,17 +90,17 @@ class Sequence(Trajectory):
         return [(i, t[k == i]) for i in range(len(self.pieces)) if np.any(k == i)]
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        parts = [self.pieces[i].cartesian(ti - self.offsets[i]) for i, ti in self._split(t)]
+        tt: F64 = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        parts = [self.pieces[i].cartesian(ti - self.offsets[i]) for i, ti in self._split(tt)]
         return CartesianSamples(
-            t,
+            tt,
             *(np.concatenate([getattr(c, f) for c in parts]) for f in ("X", "Xd", "Xdd", "Xddd")),
         )
 
     def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        tt: F64 = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         out = []
-        for i, ti in self._split(t):
+        for i, ti in self._split(tt):
             piece = self.pieces[i]
             c = piece.cartesian(ti - self.offsets[i])
             q, qd, qdd, tau = resolve_joints(
@@ -109,7 +109,7 @@ class Sequence(Trajectory):
             out.append((c, q, qd, qdd, tau))
         cat = np.concatenate
         return TrajectorySamples(
-            t,
+            tt,
             cat([o[0].X for o in out]),
             cat([o[0].Xd for o in out]),
             cat([o[0].Xdd for o in out]),
