@@ -49,6 +49,7 @@ from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, State, Str
 from par4_planner.conveyor.tracking import Detection
 from par4_planner.motion.cycle import Law, MoveOptions
 from par4_planner.ros.client import start_node, stop_node
+from par4_planner.ros.qos import EVENTS_QOS
 
 REPO = Path(__file__).resolve().parent.parent
 FINAL = {"picked", "missed", "rejected", "aborted"}
@@ -77,9 +78,9 @@ class Listener:
         self.events: list[PickEvent] = []
         self.outcomes: list[WorldOutcome] = []
         self.diag: dict[str, str] = {}
-        self.node.create_subscription(PickEvent, "pick_events", self.events.append, 10000)
+        self.node.create_subscription(PickEvent, "pick_events", self.events.append, EVENTS_QOS)
         self.node.create_subscription(
-            WorldOutcome, "conveyor_sim/outcomes", self.outcomes.append, 10000
+            WorldOutcome, "conveyor_sim/outcomes", self.outcomes.append, EVENTS_QOS
         )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.ex = MultiThreadedExecutor(num_threads=2)

@@ -57,6 +57,7 @@ from par4_planner.conveyor.world import (
     World,
     WorldConfig,
 )
+from par4_planner.ros.qos import EVENTS_QOS
 
 __all__ = ["ConveyorSimNode", "main"]
 
@@ -132,7 +133,9 @@ class ConveyorSimNode(Node):
         self.requests = RequestTracker(int(self.get_parameter("request_after_frames").value))
 
         self.pub_state = self.create_publisher(ConveyorState, "conveyor/state", 10)
-        self.pub_outcomes = self.create_publisher(WorldOutcome, "conveyor_sim/outcomes", RELIABLE)
+        self.pub_outcomes = self.create_publisher(
+            WorldOutcome, "conveyor_sim/outcomes", EVENTS_QOS
+        )
         self.pub_objects = None
         self.client = None
         if self.tracker == "publish":

@@ -26,7 +26,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -57,6 +62,7 @@ from par4_planner.conveyor.planner import (
 )
 from par4_planner.conveyor.tracking import Detection, TrackerConfig
 from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
+from par4_planner.ros.qos import EVENTS_QOS
 
 FRAME = "par4_base"
 OUTCOME = {
@@ -193,7 +199,7 @@ class PlannerNode(Node):
         self.create_subscription(
             JointState, "joint_states", self._on_js, qos_profile_sensor_data, callback_group=topics
         )
-        self.pub_events = self.create_publisher(PickEvent, "pick_events", deep)
+        self.pub_events = self.create_publisher(PickEvent, "pick_events", EVENTS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(RequestPick, "request_pick", self._on_request, callback_group=inputs)
         self.create_service(PlanCycle, "plan_cycle", self._on_plan_cycle, callback_group=inputs)
