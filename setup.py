@@ -17,6 +17,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        # for full ROS installs (ros2 launch); the pip install uses the bringup executable
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -29,6 +31,7 @@ setup(
             "driver = par4_driver.ros.nodes.driver:main",
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
+            "bringup = par4_planner.tools.bringup:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

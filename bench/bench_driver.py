@@ -48,7 +48,8 @@ from par4_driver.model.config import JOINT_NAMES as JOINTS
 from par4_driver.model.config import load_robot_config
 from par4_driver.model.dynamics import Dynamics
 from par4_planner.motion.cycle import MoveOptions, plan_move
-from par4_planner.ros.client import StackClient, start_node, stop_node
+from par4_planner.ros.client import StackClient
+from par4_planner.ros.processes import start_node, stop_node
 from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
 
 FLOOR = Path(__file__).resolve().parent / "floor.py"

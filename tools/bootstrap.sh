@@ -93,7 +93,7 @@ else
 fi
 
 # --- 2. colcon build -----------------------------------------------------------------------------
-build_inputs=$(cd "$ROOT" && find par4_msgs package.xml setup.py setup.cfg resource config -type f | sort)
+build_inputs=$(cd "$ROOT" && find par4_msgs package.xml setup.py setup.cfg resource config launch -type f | sort)
 build_stamp=$(printf '%s\n%s\n' "$pip_stamp" "$(cd "$ROOT" && hash_of $build_inputs)" \
     | sha256sum | cut -d' ' -f1)
 if [[ -f "$STAMPS/build" && "$(cat "$STAMPS/build")" == "$build_stamp" \

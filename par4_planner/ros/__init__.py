@@ -1,4 +1,4 @@
-"""ROS adapters of the planner: the shared stack client (client) used by tools, benches and
-tests."""
+"""ROS adapters of the planner: the stack client (client) and the starting and stopping of the
+installed executables as child processes (processes), shared by tools, benches and tests."""
 
-__all__ = ["client"]
+__all__ = ["client", "processes"]

@@ -1,18 +1,14 @@
 """A small rclpy client of the driver and state nodes (used by the demo and the benchmarks).
 
-Starts the installed executables as subprocesses (what ``ros2 run`` runs), waits until they are
-ready, sends planned trajectories through ``execute_trajectory`` and records what comes back.
+Sends planned trajectories through ``execute_trajectory`` and records what comes back. Starting
+the nodes themselves is ``par4_planner.ros.processes`` (re-exported here for the callers that
+imported it from this module).
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import signal
-import subprocess
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -29,59 +25,11 @@ from par4_driver.ros.compat import ActionClient
 from par4_driver.ros.conversions import point_msg
 from par4_msgs.action import ExecuteTrajectory
 from par4_planner.motion.trajectory import TrajectorySamples
+from par4_planner.ros.processes import installed_executable, start_node, stop_node
 
-__all__ = ["StackClient", "installed_executable", "start_node"]
+__all__ = ["StackClient", "installed_executable", "start_node", "stop_node"]
 
 JOINTS = list(JOINT_NAMES)
-
-
-def installed_executable(name: str) -> Path:
-    """``<prefix>/lib/par4_driver/<name>`` from AMENT_PREFIX_PATH (what ``ros2 run`` finds)."""
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        path = Path(prefix) / "lib" / "par4_driver" / name
-        if path.exists():
-            return path
-    raise FileNotFoundError(f"executable '{name}' not found under AMENT_PREFIX_PATH")
-
-
-def start_node(
-    name: str, params_file: Path, ready: str, timeout: float = 30.0, extra: list[str] = ()
-) -> subprocess.Popen:
-    """Start an installed executable with ``--ros-args --params-file``; wait for ``ready``."""
-    proc = subprocess.Popen(
-        [str(installed_executable(name)), "--ros-args", "--params-file", str(params_file), *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    lines: list[str] = []
-    found = threading.Event()
-
-    def pump() -> None:
-        for line in proc.stdout:  # type: ignore[union-attr]
-            lines.append(line)
-            if ready in line:
-                found.set()
-
-    threading.Thread(target=pump, daemon=True).start()
-    if not found.wait(timeout):
-        stop_node(proc)
-        raise RuntimeError(f"{name} did not become ready:\n{''.join(lines[-30:])}")
-    proc.lines = lines  # type: ignore[attr-defined]
-    return proc
-
-
-def stop_node(proc: subprocess.Popen) -> None:
-    """SIGINT the process group, then SIGKILL if it lingers."""
-    for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGKILL, 2.0)):
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, sig)
-        try:
-            proc.wait(wait)
-            return
-        except subprocess.TimeoutExpired:
-            continue
 
 
 class StackClient:

@@ -24,7 +24,8 @@ import yaml
 from par4_driver.model.config import default_config_path, load_robot_config
 from par4_driver.model.dynamics import Dynamics
 from par4_planner.motion.cycle import Law, MoveOptions, plan_move
-from par4_planner.ros.client import StackClient, start_node, stop_node
+from par4_planner.ros.client import StackClient
+from par4_planner.ros.processes import start_node, stop_node
 
 PICK = np.array([-0.1525, 0.0, -0.65, 0.0])
 PLACE = np.array([0.1525, 0.0, -0.65, 0.0])
