@@ -65,6 +65,17 @@ def alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+def children_of(pid: int) -> list[int]:
+    """Pids of the live processes whose parent is ``pid``, from /proc."""
+    out = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        with contextlib.suppress(OSError, IndexError):
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[1]) == pid and fields[0] not in ("Z", "X"):
+                out.append(int(entry))
+    return out
+
+
 def left_behind(pids: dict[str, int]) -> dict[str, list[int]]:
     """Every live process of every child's process group (the driver's loop included)."""
     out = {name: live_group_members(pid) for name, pid in pids.items()}
@@ -181,6 +192,39 @@ def test_a_killed_child_stops_the_others_and_bringup_fails_naming_it(
     assert left_behind(pids) == {}, out
 
 
+def test_ctrl_c_while_the_first_node_starts_stops_it_and_starts_nothing_more(
+    ros_process, reaper, tmp_path
+) -> None:
+    """SIGINT before the driver is ready: bringup stops it with SIGTERM (it may still be
+    importing, before its own handlers are installed, where SIGINT would end it with status 1 and
+    a traceback), starts nothing else and exits 0: an interrupted start is a clean stop."""
+    proc = start_bringup(
+        ros_process,
+        reaper,
+        "--nodes",
+        "driver,state",
+        "--params",
+        str(params_file(tmp_path)),
+        ready=r"starting driver, state",
+    )
+    wait_until(lambda: children_of(proc.proc.pid), 10.0, "bringup to start the driver")
+    (driver,) = children_of(proc.proc.pid)
+    reaper.append(driver)
+    os.killpg(proc.proc.pid, signal.SIGINT)
+    code = wait_exit(proc, 15.0)
+    out = proc.output
+    assert code == 0, out
+    assert "[bringup] SIGINT: stopping driver\n" in out + "\n", out
+    assert re.search(
+        r"driver stopped while starting: exit (0|-15 \(killed by SIGTERM\)) after SIGTERM", out
+    ), out
+    assert "Traceback" not in out
+    assert "driver ready" not in out
+    assert "[state]" not in out
+    assert "all stopped cleanly" in out
+    assert left_behind({"driver": driver}) == {}, out
+
+
 def test_bringup_killed_by_sigkill_takes_its_children_along(ros_process, reaper, tmp_path) -> None:
     """No handler runs on SIGKILL: the children's parent-death signal ends them (no orphans)."""
     proc = start_bringup(
@@ -222,7 +266,8 @@ def test_a_node_that_never_becomes_ready_times_out_and_nothing_else_starts(
         "stopping the others" in out
     ), out
     assert "hardware plugin 'no_such_plugin' is not installed" in out, out
-    assert "driver stopped: exit 0 after SIGINT" in out, out
+    # running its node (handlers installed), the driver ends cleanly on SIGTERM as well
+    assert "driver stopped while starting: exit 0 after SIGTERM" in out, out
     assert "starting driver, state" in out, out
     assert "[state]" not in out
     assert "state stopped" not in out

@@ -253,12 +253,20 @@ class NodeProcess:
                 return Readiness.TIMED_OUT
 
     def stop(
-        self, timeouts: StopTimeouts = StopTimeouts(), hurry: Callable[[], bool] | None = None
+        self,
+        timeouts: StopTimeouts = StopTimeouts(),
+        hurry: Callable[[], bool] | None = None,
+        *,
+        skip_sigint: bool = False,
     ) -> int:
         """Stop the process group (SIGINT, SIGTERM, SIGKILL); reap; return the exit status.
 
         ``hurry()`` returning True cuts the current wait short and sends the next signal (a
-        second Ctrl-C). Members of the group that outlive the leader are terminated as well.
+        second Ctrl-C). ``skip_sigint`` starts with SIGTERM: for a Python program that may not
+        have installed its handlers yet, SIGINT raises KeyboardInterrupt wherever it is (even
+        in the interpreter's start-up, which then ends with status 1 and a traceback) while
+        SIGTERM's default action ends it at once. Members of the group that outlive the
+        leader are terminated as well.
         """
         for sig, wait in (
             (signal.SIGINT, timeouts.sigint),
@@ -267,6 +275,8 @@ class NodeProcess:
         ):
             if self.returncode is not None:
                 break
+            if skip_sigint and sig is signal.SIGINT:
+                continue
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.pid, sig)
             self.stop_signal = sig

@@ -9,8 +9,9 @@ one line per node as it becomes ready and one ``all ready`` line. Then it superv
 - a node that does not become ready within ``--timeout``, or that ends at any time, stops the
   others; bringup exits 1 naming it, with its exit status and its last output lines;
 - SIGINT (Ctrl-C), SIGTERM or SIGHUP stops the nodes in reverse order, each with SIGINT, then
-  SIGTERM after ``--stop-timeout``, then SIGKILL; bringup exits 0 when every node ended with
-  status 0, else 1. A second signal while stopping skips to the next, harder signal.
+  SIGTERM after ``--stop-timeout``, then SIGKILL (a node not ready yet: SIGTERM first); bringup
+  exits 0 when every node ended cleanly, else 1. A second signal while stopping skips to the
+  next, harder signal.
 
 The children run in process groups of their own with a parent-death signal, so none outlives
 bringup, even when bringup itself is killed with SIGKILL.
@@ -218,8 +219,18 @@ class Bringup:
             except OSError as err:
                 self.complain(f"{spec.name} could not be started ({argv[0]}): {err}")
                 return spec.name
+            earlier = list(self.procs)
             self.procs.append(proc)
-            outcome = proc.wait_ready(self.timeout, abort=lambda: self.stop_requested)
+            # a node started before may end while this one starts: that ends the wait too
+            outcome = proc.wait_ready(
+                self.timeout,
+                abort=lambda before=earlier: (
+                    self.stop_requested or self._ended(before) is not None
+                ),
+            )
+            if outcome is Readiness.ABORTED and (ended := self._ended(earlier)) is not None:
+                self._report(ended, f"ended while {spec.name} was starting")
+                return ended.name
             if outcome is Readiness.READY:
                 self.say(
                     f"{spec.name} ready (pid {proc.pid}, {time.monotonic() - proc.started:.1f} s)"
@@ -232,13 +243,19 @@ class Bringup:
                 return spec.name
         return None
 
+    def _ended(self, procs: Sequence[NodeProcess] | None = None) -> NodeProcess | None:
+        """The first node of ``procs`` (default: all started) that has ended, if any."""
+        return next(
+            (p for p in (self.procs if procs is None else procs) if p.returncode is not None), None
+        )
+
     def _supervise(self, poll: float = 0.05) -> str | None:
         """Wait for a signal (None) or a node's end (its name)."""
         while not self.stop_requested:
-            for proc in self.procs:
-                if proc.returncode is not None:
-                    self._report(proc, "ended")
-                    return proc.name
+            ended = self._ended()
+            if ended is not None:
+                self._report(ended, "ended")
+                return ended.name
             time.sleep(poll)
         return None
 
@@ -251,11 +268,18 @@ class Bringup:
             self._write(self._err, proc.name, line)
 
     def stop_all(self) -> bool:
-        """Stop every started node in reverse order; return whether all ended with status 0."""
+        """Stop every started node in reverse order; return whether all ended cleanly.
+
+        A node that is not ready yet gets SIGTERM first, not SIGINT: it may still be importing,
+        before its handlers are installed, where SIGINT ends Python with a traceback and
+        status 1 but SIGTERM simply ends it. Clean is exit status 0, or, for such a node, the
+        end by that SIGTERM.
+        """
         clean = True
         seen = len(self._signals)
         for proc in reversed(self.procs):
             was_running = proc.returncode is None
+            was_ready = proc.ready.is_set()
             t = time.monotonic()
 
             def hurry(name: str = proc.name) -> bool:
@@ -266,14 +290,17 @@ class Bringup:
                     return True
                 return False
 
-            code = proc.stop(self.stop_timeouts, hurry=hurry)
+            code = proc.stop(self.stop_timeouts, hurry=hurry, skip_sigint=not was_ready)
+            sent = proc.stop_signal
+            interrupted = not was_ready and sent is signal.SIGTERM and code == -signal.SIGTERM
             if was_running:
-                how = f"after {proc.stop_signal.name}" if proc.stop_signal else "on its own"
+                how = f"after {sent.name}" if sent is not None else "on its own"
+                when = " while starting" if not was_ready else ""
                 self.say(
-                    f"{proc.name} stopped: {describe_exit(code)} {how} "
+                    f"{proc.name} stopped{when}: {describe_exit(code)} {how} "
                     f"({time.monotonic() - t:.1f} s)"
                 )
-            clean = clean and code == 0
+            clean = clean and (code == 0 or interrupted)
         return clean
 
 
