@@ -21,6 +21,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
 from collections import deque
@@ -220,7 +221,11 @@ class NodeProcess:
             with self._lock:
                 self.lines.append(line)
             if self._on_line is not None:
-                self._on_line(line[:-1])
+                try:
+                    self._on_line(line[:-1])
+                except Exception as err:  # keep reading: a child whose pipe fills up blocks
+                    self._on_line = None
+                    sys.stderr.write(f"{self.name}: output handler failed ({err!r}); ignored\n")
             if self._ready_re is not None and self._ready_re.search(line):
                 self.ready.set()
 
