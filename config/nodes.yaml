@@ -58,3 +58,93 @@ par4_state:
     seed_speed_limit: 0.0            # [rad/s] a joint state implying a faster joint move than this
                                      # since the last one (a jump: restart, glitch, bag loop) is
                                      # solved cold, not from the last pose; 0 = 1.5 x velocity_max
+par4_planner:
+  ros__parameters:
+    robot_config: ""                 # "" = the installed config/par4.yaml
+    strategy: lookahead              # pick order: fifo | edf (earliest deadline) | lookahead
+    lookahead: 4                     # objects ordered by the lookahead strategy (1..6)
+    law: time_optimal                # adaptive (the thesis's, §4.1.3.2) | time_optimal | sine_ramp
+    a_max: 150.0                     # Cartesian acceleration bound incl. centripetal [m/s^2]
+    j_max: 100000.0                  # path jerk bound [m/s^3] (time-optimal law)
+    rise: 0.02                       # h1: vertical straight before each corner [m]
+    corner: 0.025                    # h2: clothoid corner size [m]
+    dwell: 0.03                      # grasp dwell: the tool moves with the object [s]
+    grasp_delay: 0.005               # vacuum on this long into the dwell [s] (the tool tracks the
+                                     # object exactly there: a period-late output changes nothing)
+    release: 0.02                    # rest at the place station after the vacuum opens [s]
+    place: [0.0, 0.30, -0.65, 0.0]   # place station (x, y, z [m], tool yaw [rad]), par4_base
+    window_upstream: -0.40           # pick window along the belt direction [m] (p . direction):
+    window_downstream: 0.40          #   a grasp and its dwell happen between these
+    grasp_height: -0.70              # typical grasp z [m] (duration estimates only)
+    payload_mass: 0.1                # what the tool carries after the grasp [kg]
+    symmetry_classes: [box]          # object classes with a yaw symmetry ...
+    symmetry_deg: [90.0]             # ... and its angle: grasp yaw = object yaw + k x this
+    belt_direction: [1.0, 0.0, 0.0]  # unit vector of belt motion, par4_base (horizontal)
+    belt_rollover: 0.0               # conveyor/state position wraps after this travel [m]; 0 = never
+    belt_max_age: 0.1                # no pick is planned on a belt state older than this [s]
+    merge_distance: 0.02             # detections closer in belt coordinates are one object [m]
+    max_detection_age: 2.0           # older detections (capture stamp) are refused [s]
+    min_confidence: 0.5              # detections below are not objects
+    queue_size: 50                   # objects waiting at most (beyond: rejected, queue full)
+    pipeline: 3                      # cycles with the driver at once (<= its queue_depth + 1)
+    send_margin: 0.12                # a cycle starts at least this long after it is sent [s]
+                                     # (the driver validates it first: 20-100 ms here)
+    start_tolerance: 0.002           # the driver may start a cycle this late at most [s]; later it
+                                     # refuses it (LATE_START) and the object is planned again
+    diagnostics_rate: 1.0            # [Hz]
+par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt, encoder, camera and
+  ros__parameters:                   # the judge of every pick (conveyor_sim/outcomes)
+    # Frame par4_base (z up: the robot hangs, z < 0 is down). Along-belt coordinate u [m] along
+    # belt_direction (u = x by default), lateral coordinate along e_z x direction (y by default).
+    robot_config: ""                 # robot YAML for the DGM of the measured joints; "" = installed
+    joint_names: [joint_1, joint_2, joint_3, joint_4]  # joint_states names of chains 1..4
+    frame_id: par4_base
+    seed: 1                          # seed of every random draw (arrivals, camera noise, misses)
+    update_rate: 200.0               # world tick [Hz]: frames are published on the first tick
+                                     # at or after capture + image_latency
+    # belt and encoder
+    belt_speed: 0.5                  # [m/s] along belt_direction; LIVE (ros2 param set): 0 stops
+                                     # the belt, < 0 runs it backwards
+    belt_direction: [1.0, 0.0, 0.0]  # unit vector of belt motion, horizontal
+    belt_centre: 0.0                 # lateral offset of the belt's centre line [m]
+    grasp_height: -0.70              # z of the objects' grasp points [m]
+    encoder_rate: 100.0              # conveyor/state [Hz]
+    encoder_resolution: 0.0          # [m/count]; the position is quantised to it (0 = exact)
+    encoder_rollover: 0.0            # the published position wraps modulo this [m] (0 = never)
+    # arrivals (the feeder is interlocked with the belt: no arrivals while stopped or reversed)
+    appear_at: -0.85                 # u where objects are put on the belt [m]
+    world_end: 0.60                  # u where an unpicked object leaves the world: PASSED [m]
+    lateral_spread: 0.12             # lateral position uniform in +- this [m]
+    arrival: regular                 # regular (first one at start-up) | poisson
+    arrival_rate: 120.0              # mean rate [objects per minute]
+    max_objects: 0                   # stop after this many arrivals (0 = no limit)
+    duration: 0.0                    # no arrival after this long [s] of a running belt (0 = no limit)
+    class_name: box                  # class of the objects (yaw uniform in (-180, 180] deg)
+    symmetry_deg: 90.0               # rotational symmetry of the class: a grasp yaw is right
+                                     # modulo this (360 = none)
+    # camera (vision/objects: stamped with the capture time, published at capture + latency)
+    camera_rate: 30.0                # [Hz]
+    camera_fov: [-0.80, -0.55]       # u range seen [m]
+    image_latency: 0.030             # [s]
+    position_noise: 0.0005           # detection noise std on x and y [m]
+    yaw_noise_deg: 0.5               # detection noise std on yaw [deg]
+    missed_frame_probability: 0.0    # a whole frame is lost
+    id_change_probability: 0.0       # per object and frame: the tracker id changes
+    report_velocity: false           # detections carry the belt velocity (false: NaN = "use the
+                                     # belt's", as a tracker that leaves it to the encoder)
+    tracker: publish                 # publish: vision/objects | request: call request_pick instead
+    request_after_frames: 3          # request mode: ask once per tracker id after this many frames
+    place_yaw_deg: .nan              # request mode: place yaw [deg] sent; NaN = keep the pick yaw
+    # grasp physics (judged on the true object motion and the measured joints through the DGM)
+    vacuum_output: vacuum            # digital_outputs name of the suction cup
+    grasp_position_tolerance: 0.005  # |tool - object| (3-D) [m] within which the vacuum grasps
+    grasp_velocity_tolerance: 0.05   # |tool velocity - object velocity| [m/s]
+    grasp_yaw_tolerance_deg: 5.0     # yaw error modulo symmetry_deg [deg]
+    grasp_near: 0.030                # a closing within this [m] of an object but outside the
+                                     # tolerances is its FAILED_GRASP (it stays on the belt)
+    place_position: [0.0, 0.30, -0.65]  # place station [m]: a release within place_tolerance
+    place_tolerance: 0.020           # of it is PLACED, elsewhere DROPPED [m]
+    joint_history: 2.0               # joint states kept [s]
+    grasp_wait: 0.1                  # a vacuum switch waits this long [s] for a joint state at or
+                                     # after its stamp, then extrapolates from the newest one
+    max_joint_gap: 0.02              # largest joint_states gap interpolated / extrapolated [s]
