@@ -48,7 +48,7 @@ from par4_planner.conveyor.intercept import CycleConfig
 from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, State, Strategy
 from par4_planner.conveyor.tracking import Detection
 from par4_planner.motion.cycle import Law, MoveOptions
-from par4_planner.ros.client import start_node, stop_node
+from par4_planner.ros.processes import start_node, stop_node
 
 REPO = Path(__file__).resolve().parent.parent
 FINAL = {"picked", "missed", "rejected", "aborted"}

@@ -164,6 +164,27 @@ def test_all_ready_topics_flow_and_a_signal_stops_everything_cleanly(
     assert left_behind(pids) == {}, out
 
 
+def test_the_default_set_with_world_is_the_whole_stack_in_order(
+    ros_process, reaper, tmp_path
+) -> None:
+    """No --nodes, --world: driver, state, planner, conveyor_sim, each ready before the next
+    starts; Ctrl-C stops them in reverse order, all with status 0, nothing left."""
+    proc = start_bringup(ros_process, reaper, "--world", "--params", str(params_file(tmp_path)))
+    pids = child_pids(proc)
+    order = ["driver", "state", "planner", "conveyor_sim"]
+    assert list(pids) == order, proc.output
+    lines = proc.output.splitlines()
+    for name, ready in (("planner", "planner ready"), ("conveyor_sim", "conveyor_sim ready")):
+        assert any(s.startswith(f"[{name}]") and ready in s for s in lines), proc.output
+    os.killpg(proc.proc.pid, signal.SIGINT)
+    code = wait_exit(proc, 20.0)
+    out = proc.output
+    assert code == 0, out
+    stops = re.findall(r"\[bringup\] +(\w+) stopped: exit 0 after SIGINT", out)
+    assert stops == order[::-1], out
+    assert left_behind(pids) == {}, out
+
+
 def test_a_killed_child_stops_the_others_and_bringup_fails_naming_it(
     ros_process, reaper, tmp_path
 ) -> None:
