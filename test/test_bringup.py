@@ -21,10 +21,11 @@ import time
 from pathlib import Path
 
 import pytest
+import rclpy
 import yaml
 from geometry_msgs.msg import PoseStamped
 from rclpy.qos import qos_profile_sensor_data
-from rosutil import INSTALL, REPO, RosProcess, spinning, wait_until
+from rosutil import INSTALL, REPO, RosProcess, wait_until
 from sensor_msgs.msg import JointState
 
 from par4_planner.ros.processes import (
@@ -145,8 +146,13 @@ def test_all_ready_topics_flow_and_a_signal_stops_everything_cleanly(
     poses: list[PoseStamped] = []
     node.create_subscription(JointState, "joint_states", states.append, qos_profile_sensor_data)
     node.create_subscription(PoseStamped, "tcp_pose", poses.append, 10)
-    with spinning(node):
-        wait_until(lambda: len(states) >= 20 and len(poses) >= 5, 15.0, "joint_states, tcp_pose")
+    # spun here, not in an executor thread: rosutil.spinning's shutdown can race the spin
+    # thread in rclpy 7.1.6 (InvalidHandle on the guard condition, a warning in the suite)
+    deadline = time.monotonic() + 15.0
+    while not (len(states) >= 20 and len(poses) >= 5) and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert len(states) >= 20, f"{len(states)} joint_states in 15 s"
+    assert len(poses) >= 5, f"{len(poses)} tcp_pose in 15 s"
     assert sorted(states[-1].name) == ["joint_1", "joint_2", "joint_3", "joint_4"]
     assert poses[-1].header.frame_id == "par4_base"
 
