@@ -17,6 +17,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        # for full ROS installs (ros2 launch); the pip install uses the bringup executable
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -31,6 +33,7 @@ setup(
             "demo = par4_planner.tools.demo:main",
             "planner = par4_planner.ros.planner_node:main",
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
+            "bringup = par4_planner.tools.bringup:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [
