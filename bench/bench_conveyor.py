@@ -140,7 +140,13 @@ def run_stack(
     finally:
         for p in reversed(procs):
             stop_node(p)
-    sim_log = "".join(getattr(procs[2], "lines", [])) if len(procs) > 2 else ""
+    sim_log = "\n".join(getattr(procs[2], "lines", [])) if len(procs) > 2 else ""
+    if verbose:
+        print("  planner diagnostics:", diag)
+    if verbose and len(procs) > 1:
+        for line in getattr(procs[1], "lines", []):
+            if "WARN" in line or "ERROR" in line or "Traceback" in line:
+                print("  planner:", line[:200])
     world = {o.object_id: o for o in lis.outcomes}
     final = {e.object_id: e for e in lis.events if e.outcome_name in FINAL}
     placed = [o for o in world.values() if o.outcome_name == "placed"]

@@ -1,7 +1,8 @@
 """The pick-and-place planner node ``par4_planner`` (executable ``planner``): a thin adapter.
 
 - subscribes ``vision/objects`` (par4_msgs/TrackedObjectArray), ``conveyor/state``
-  (par4_msgs/ConveyorState), ``joint_states`` (for recovery moves from the measured pose);
+  (par4_msgs/ConveyorState), and ``joint_states`` while it recovers (a move back to the
+  place station from the measured pose);
 - serves ``request_pick`` (par4_msgs/RequestPick: a tracker's explicit request) and
   ``plan_cycle`` (par4_msgs/PlanCycle: offline planning of one move);
 - sends cycles to the driver's ``execute_trajectory`` (stamped, chained, vacuum outputs);
@@ -15,12 +16,12 @@ while it works.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
 
 import numpy as np
+import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -32,6 +33,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.wait_for_message import wait_for_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -65,6 +67,7 @@ from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
 from par4_planner.ros.qos import EVENTS_QOS
 
 FRAME = "par4_base"
+PLAN_PERIOD = 0.005  # [s] between planning steps (a step plans at most one cycle)
 OUTCOME = {
     State.PICKED: PickEvent.PICKED,
     State.MISSED: PickEvent.MISSED,
@@ -177,7 +180,6 @@ class PlannerNode(Node):
         self.core.recovering = True  # cycles start at the place station: go there first
         self.core.cycles.move_estimate(np.zeros(3))  # the duration table, before any request
         self.lock = threading.Lock()
-        self.q_measured: np.ndarray | None = None
         self.goals: dict[str, object] = {}  # track id -> goal handle
         self.picked_times: list[float] = []
         self.late_starts = 0
@@ -196,9 +198,11 @@ class PlannerNode(Node):
         self.create_subscription(
             ConveyorState, "conveyor/state", self._on_belt, deep, callback_group=topics
         )
-        self.create_subscription(
-            JointState, "joint_states", self._on_js, qos_profile_sensor_data, callback_group=topics
-        )
+        # joint_states (250-1000 Hz) are read once per recovery, through a node of their own
+        # that no executor spins (rclpy.wait_for_message): subscribed all the time, their
+        # callbacks kept this Python executor busy (94 % of a core, belt states seconds late),
+        # and destroying a subscription the executor is waiting on crashes rclpy 7.1.6
+        self.js_node = rclpy.create_node("par4_planner_joints")
         self.pub_events = self.create_publisher(PickEvent, "pick_events", EVENTS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(RequestPick, "request_pick", self._on_request, callback_group=inputs)
@@ -209,8 +213,14 @@ class PlannerNode(Node):
         self.create_timer(
             1.0 / float(p["diagnostics_rate"]), self._diagnostics, callback_group=inputs
         )
-        self.planning = MutuallyExclusiveCallbackGroup()
-        self.create_timer(0.005, self._plan_tick, callback_group=self.planning)
+        # Planning runs in a thread of its own, not in an executor callback: a 20-100 ms plan
+        # in a timer callback left the timer ready and its group busy, and rclpy's
+        # MultiThreadedExecutor spun on that (100 % of a core, planning slowed to seconds)
+        self._stop = threading.Event()
+        self._planner_thread = threading.Thread(
+            target=self._planning_loop, name="par4_planning", daemon=True
+        )
+        self._planner_thread.start()
         self.get_logger().info(
             f"planner ready: law {cycle.options.law.value}, strategy "
             f"{self.config.strategy.value}, window [{cycle.window.upstream}, "
@@ -233,10 +243,6 @@ class PlannerNode(Node):
             except ValueError as e:
                 self.get_logger().warning(f"conveyor/state ignored: {e}", throttle_duration_sec=2)
         self._publish_events()
-
-    def _on_js(self, msg: JointState) -> None:
-        with contextlib.suppress(ValueError, IndexError):
-            self.q_measured = np.array([msg.position[msg.name.index(n)] for n in JOINT_NAMES])
 
     @staticmethod
     def _detection(o, header_stamp: float) -> Detection:
@@ -283,6 +289,21 @@ class PlannerNode(Node):
         return res
 
     # ---- planning -----------------------------------------------------------------------
+
+    def _planning_loop(self) -> None:
+        while not self._stop.wait(PLAN_PERIOD):
+            try:
+                self._plan_tick()
+            except Exception as e:  # a bug must not end planning silently
+                if not self.context.ok():
+                    return
+                self.get_logger().error(f"planning step failed: {e!r}")
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._planner_thread.join(5.0)
+        self.js_node.destroy_node()
+        super().destroy_node()
 
     def _plan_tick(self) -> None:
         now = self.now()
@@ -393,11 +414,22 @@ class PlannerNode(Node):
 
     def _recover(self) -> None:
         """Back to the place station from where the robot stands, then resume."""
-        q = self.q_measured
-        if q is None:
-            return
         if self.goals:
             return  # a cancelled goal still ending
+        _, msg = wait_for_message(
+            JointState,
+            self.js_node,
+            "joint_states",
+            qos_profile=qos_profile_sensor_data,
+            time_to_wait=3.0,
+        )
+        try:
+            q = np.array([msg.position[msg.name.index(n)] for n in JOINT_NAMES])
+        except (AttributeError, ValueError, IndexError):
+            self.get_logger().warning(
+                "recovery: no joint_states from the driver in 3 s", throttle_duration_sec=5
+            )
+            return
         kin = self.dyn.kin
         X = kin.pose_from_joints(q)
         here = np.r_[X[:3], float(kin.tool_yaw(X[3]))]
