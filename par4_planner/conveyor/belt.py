@@ -3,14 +3,14 @@
 The belt reports its travel ``position`` [m] along a fixed unit ``direction`` in ``par4_base``
 (``conveyor/state``), measured at a stamp. An encoder that counts in a fixed-width register
 rolls over: ``rollover`` [m] (0 = none) is the travel after which the reported position wraps
-to 0; it is unwrapped here into a continuous travel. The velocity is a least-squares slope
-over a sliding window of measurements (its standard error is the uncertainty), or the
-reported velocity when the window is too short.
+to 0; it is unwrapped here into a continuous travel. The velocity is the encoder's reported
+one when it has one, else a least-squares slope over a sliding window of measurements (the
+slope's standard error is the uncertainty).
 
 An object seen at capture time t_c with the belt at b(t_c) is at
     p(t) = p(t_c) + direction · (b(t) − b(t_c))
 at any later t (latency compensation); ``BeltEstimator.travel(t)`` gives b(t) by extrapolating
-the newest measurement with the filtered velocity.
+the newest measurement with the belt's velocity.
 """
 
 from __future__ import annotations
@@ -121,7 +121,17 @@ class BeltEstimator:
         return self.samples[-1] if self.samples else None
 
     def velocity(self) -> tuple[float, float]:
-        """Filtered belt speed along ``direction`` and its standard error [m/s]."""
+        """Belt speed along ``direction`` and its standard error [m/s]: the encoder's own
+        velocity when it reports one (a least-squares slope lags a speed change by half its
+        window: at a belt start the first object was predicted 30 mm short), else the slope
+        over the window, with the slope's scatter as the error either way."""
+        s = self.samples
+        slope, sigma = self._slope()
+        if s and math.isfinite(s[-1].velocity):
+            return s[-1].velocity, sigma
+        return slope, sigma
+
+    def _slope(self) -> tuple[float, float]:
         s = self.samples
         if len(s) >= 3:
             t = np.array([x.stamp for x in s])
@@ -133,8 +143,6 @@ class BeltEstimator:
                 res = b - b.mean() - slope * t
                 sigma = math.sqrt(float(res @ res) / max(len(s) - 2, 1) / den)
                 return slope, sigma
-        if s and math.isfinite(s[-1].velocity):
-            return s[-1].velocity, float("inf")
         return float("nan"), float("inf")
 
     def age(self, now: float) -> float:

@@ -177,6 +177,12 @@ class CyclePlanner:
     """Plans cycles for tracks; keeps a duration model for estimates (scheduling, requests)."""
 
     MAX_ITERATIONS = 8
+    #: the cycle's samples are checked against the joint limits less this fraction: the driver
+    #: checks the motion it interpolates between the 1 ms samples, which overshoots them a
+    #: little (a joint acceleration 1.9 % above the samples' was refused, LIMIT_VIOLATED)
+    LIMIT_MARGIN = 0.05
+    #: a cycle beyond the limits is planned once more with the acceleration bound times this
+    RETRY_SCALE = 0.8
     #: an approach that would start up to this far (belt travel [m]) before the robot is free
     #: meets the object later instead, its end point shifted with the belt (no new plan)
     MAX_SHIFT = 3e-3
@@ -187,7 +193,14 @@ class CyclePlanner:
         self.robot = robot
         self.config = config
         self.dyn = dynamics or Dynamics(robot)
-        self.limits = JointLimitSet.from_config(robot, torque=config.options.torque_limit)
+        full = JointLimitSet.from_config(robot, torque=config.options.torque_limit)
+        k = 1.0 - self.LIMIT_MARGIN
+        self.limits = dataclasses.replace(
+            full,
+            velocity=full.velocity * k,
+            acceleration=full.acceleration * k,
+            torque=full.torque * k,
+        )
         self.place = np.asarray(config.place, dtype=float)
         self.empty = Payload(mass=0.0, inertia=0.0)  # the tool before the grasp
         self.loaded = config.payload if config.payload is not None else robot.payload
@@ -269,9 +282,24 @@ class CyclePlanner:
     def plan(self, track: Track, belt: BeltEstimator, v: float, t_ready: float) -> CyclePlan:
         """The cycle that picks ``track`` starting no earlier than ``t_ready`` [s].
 
-        ``v`` is the belt speed to plan with (``BeltEstimator.check``). Raises
-        ``InterceptionError`` (LATE, UNREACHABLE, LIMIT) with the reason.
+        ``v`` is the belt speed to plan with (``BeltEstimator.check``). A cycle beyond the joint
+        limits (with ``LIMIT_MARGIN``) is planned once more with ``RETRY_SCALE`` × a_max.
+        Raises ``InterceptionError`` (LATE, UNREACHABLE, LIMIT) with the reason.
         """
+        t_wall = time.perf_counter()
+        try:
+            plan = self._plan(track, belt, v, t_ready, self.config.options)
+        except InterceptionError as e:
+            if e.code is not InterceptCode.LIMIT:
+                raise
+            opts = self.config.options
+            slower = dataclasses.replace(opts, a_max=opts.a_max * self.RETRY_SCALE)
+            plan = self._plan(track, belt, v, t_ready, slower)
+        return dataclasses.replace(plan, planning_time=time.perf_counter() - t_wall)
+
+    def _plan(
+        self, track: Track, belt: BeltEstimator, v: float, t_ready: float, options: MoveOptions
+    ) -> CyclePlan:
         t_wall = time.perf_counter()
         c = self.config
         vel = belt.direction * v
@@ -298,7 +326,7 @@ class CyclePlanner:
                 )
             p = track.position(belt, t_pick)
             hint = approach.duration if approach is not None else self.move_estimate(p)
-            approach = self._move(self.place, np.r_[p, yaw], end_velocity=vel, hint=hint)
+            approach = self._move(self.place, np.r_[p, yaw], options, end_velocity=vel, hint=hint)
             start = t_pick - approach.duration
             if start < t_ready - 1e-9:
                 late = t_ready - start
@@ -330,6 +358,7 @@ class CyclePlanner:
         depart = self._move(
             np.r_[X_lift[:3], lift_yaw],
             self.place,
+            options,
             start_velocity=vel,
             payload=self.loaded,
             hint=self.move_estimate(X_lift[:3]),
@@ -361,7 +390,15 @@ class CyclePlanner:
         )
 
     def _move(
-        self, start, goal, *, start_velocity=None, end_velocity=None, payload=None, hint=None
+        self,
+        start,
+        goal,
+        options: MoveOptions,
+        *,
+        start_velocity=None,
+        end_velocity=None,
+        payload=None,
+        hint=None,
     ):
         """One move's trajectory (not sampled: the whole cycle is sampled and checked once)."""
         try:
@@ -369,7 +406,7 @@ class CyclePlanner:
                 self.robot,
                 start,
                 goal,
-                self.config.options,
+                options,
                 dynamics=self.dyn,
                 payload=payload if payload is not None else self.empty,
                 start_velocity=start_velocity,

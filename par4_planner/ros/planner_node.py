@@ -390,7 +390,11 @@ class PlannerNode(Node):
         self.goals.pop(track_id, None)
         res = fut.result().result
         ok = res.error_code == ResultCode.SUCCESSFUL
-        late = res.error_code == ResultCode.LATE_START
+        # refused before it started (late start, a limit the driver's own check found): the
+        # robot did not move, the chain behind it holds, the object is planned again; a
+        # discontinuous start means the robot is not where the chain expects it: recovery
+        never_started = res.actual_start.sec == 0 and res.actual_start.nanosec == 0
+        late = not ok and never_started and res.error_code != ResultCode.DISCONTINUOUS_START
         reason = "" if ok else f"{ResultCode(res.error_code).name}: {res.error_string}"
         now = self.now()
         with self.lock:

@@ -214,3 +214,20 @@ def test_the_grasp_yaw_takes_the_smallest_plate_turn_modulo_symmetry(dyn) -> Non
         assert math.remainder(cp.grasp_yaw(odd, 0.0) - yaw, 2 * math.pi) == pytest.approx(
             0.0, abs=1e-9
         )
+
+
+def test_a_belt_that_starts_is_predicted_with_its_new_speed_at_once() -> None:
+    """The encoder's own velocity is used when it reports one: the least-squares slope over
+    the window lags a start by half the window (the first object of a run was missed by
+    30 mm); without a reported velocity the slope is the estimate."""
+    belt = BeltEstimator()
+    for k in range(20):  # stopped
+        belt.update(100.0 + 0.01 * k, 0.0, 0.0, True)
+    for k in range(1, 6):  # started at 100.19 s, 50 ms of samples
+        belt.update(100.19 + 0.01 * k, V * 0.01 * k, V, True)
+    assert belt.velocity()[0] == pytest.approx(V)
+    assert belt.travel(101.24) == pytest.approx(V * 1.05, abs=1e-9)
+    blind = BeltEstimator()
+    for k in range(30):
+        blind.update(100.0 + 0.01 * k, V * 0.01 * k, math.nan, True)
+    assert blind.velocity()[0] == pytest.approx(V, abs=1e-9)
