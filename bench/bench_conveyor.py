@@ -100,7 +100,7 @@ class Listener:
             and self.node.count_subscribers("vision/objects")
         ):
             time.sleep(0.05)
-        time.sleep(1.0)
+        time.sleep(2.0)  # and the planner has matched the camera (DDS discovery)
         cli = self.node.create_client(SetParameters, "par4_conveyor_sim/set_parameters")
         if not cli.wait_for_service(timeout_sec=10):
             raise RuntimeError("conveyor_sim parameters not reachable")

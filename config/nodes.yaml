@@ -85,6 +85,8 @@ par4_planner:
     merge_distance: 0.02             # detections closer in belt coordinates are one object [m]
     max_detection_age: 2.0           # older detections (capture stamp) are refused [s]
     min_confidence: 0.5              # detections below are not objects
+    min_frames: 10                   # an object is planned once its position is the mean of this
+                                     # many detections (or it has left the camera's view)
     queue_size: 50                   # objects waiting at most (beyond: rejected, queue full)
     pipeline: 3                      # cycles with the driver at once (<= its queue_depth + 1)
     send_margin: 0.12                # a cycle starts at least this long after it is sent [s]

@@ -86,6 +86,8 @@ class BeltEstimator:
         self._raw_last: float | None = None
         self._offset = 0.0  # rollovers unwrapped so far [m]
         self.rejected = 0
+        self._slope_key: tuple[int, float] | None = None
+        self._slope_value = (math.nan, math.inf)
 
     # ---- measurements ------------------------------------------------------------------
 
@@ -132,6 +134,15 @@ class BeltEstimator:
         return slope, sigma
 
     def _slope(self) -> tuple[float, float]:
+        s = self.samples
+        key = (len(s), s[-1].stamp) if s else None
+        if key is not None and key == self._slope_key:
+            return self._slope_value  # unchanged since the last call (planning asks often)
+        value = self._fit()
+        self._slope_key, self._slope_value = key, value
+        return value
+
+    def _fit(self) -> tuple[float, float]:
         s = self.samples
         if len(s) >= 3:
             t = np.array([x.stamp for x in s])

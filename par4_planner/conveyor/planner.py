@@ -120,6 +120,9 @@ class PlannerConfig:
             driver validates a goal before accepting it: ~20-30 ms for a 400-point cycle
             here, and up to 100 ms for the first goals and under load).
         min_confidence: detections below are ignored (not objects).
+        min_frames: a track is planned once its position is the mean of this many detections
+            (one frame's noise, σ 0.5 mm, gave a 1.5 mm p99 interception error; 10 frames
+            divide it by 3), or once it has not been seen for ``settle_timeout`` [s].
     """
 
     cycle: CycleConfig = field(default_factory=CycleConfig)
@@ -131,6 +134,8 @@ class PlannerConfig:
     pipeline: int = 3
     send_margin: float = 0.12
     min_confidence: float = 0.5
+    min_frames: int = 10
+    settle_timeout: float = 0.15
 
     def __post_init__(self) -> None:
         Strategy(self.strategy)
@@ -375,9 +380,20 @@ class PickPlanner:
                     f"{t_ready:.3f} s",
                 )
 
+    def settled(self, e: Entry, now: float) -> bool:
+        """The track's position is averaged over ``min_frames`` detections, or it is no longer
+        seen (out of the camera's view: its estimate will not improve)."""
+        tr = e.track
+        return (
+            tr.frames >= self.config.min_frames
+            or now - tr.detection.stamp > self.config.settle_timeout
+        )
+
     def order(self, now: float, v: float) -> list[Entry]:
-        """Queued entries in the order the strategy would pick them."""
-        queued = [e for e in self.entries.values() if e.state is State.QUEUED]
+        """Queued entries (settled ones) in the order the strategy would pick them."""
+        queued = [
+            e for e in self.entries.values() if e.state is State.QUEUED and self.settled(e, now)
+        ]
         if not queued:
             return []
         deadline = {id(e): self.cycles.window_times(e.track, self.belt, v)[1] for e in queued}

@@ -120,6 +120,10 @@ class Tracker:
         self.tracks: dict[str, Track] = {}
         self._alias: dict[str, str] = {}  # any id seen -> the track's id
         self._anon = 0
+        # belt-frame (x, y) of the tracks, one row each (NaN once removed), for ``match``
+        self._R = np.empty((64, 2))
+        self._rows: list[str] = []
+        self._row_of: dict[str, int] = {}
 
     def belt_coordinates(self, det: Detection) -> np.ndarray:
         b = det.belt_position
@@ -130,12 +134,16 @@ class Tracker:
         """The track this detection belongs to: same id, else nearest within merge_distance."""
         if det.id and det.id in self._alias:
             return self.tracks.get(self._alias[det.id])
-        best, best_d = None, self.config.merge_distance
-        for tr in self.tracks.values():
-            d = float(np.linalg.norm((tr.r - r)[:2]))
-            if d < best_d:
-                best, best_d = tr, d
-        return best
+        if not self._rows:
+            return None
+        # one vectorised distance over every track (a Python loop made 1000 detections in a
+        # second cost seconds: the node answered requests 4 s late)
+        R = self._R[: len(self._rows)]
+        d = np.hypot(R[:, 0] - r[0], R[:, 1] - r[1])
+        k = int(np.argmin(d))
+        if not d[k] < self.config.merge_distance:
+            return None
+        return self.tracks.get(self._rows[k])
 
     def update(self, det: Detection) -> tuple[Track | None, bool]:
         """Merge one (validated) detection; return its track and whether the track is new.
@@ -155,6 +163,11 @@ class Tracker:
             tr = Track(tid, det, r, det.stamp, samples=[r])
             self.tracks[tid] = tr
             self._alias[tid] = tid
+            if len(self._rows) == len(self._R):
+                self._R = np.concatenate([self._R, np.empty_like(self._R)])
+            self._row_of[tid] = len(self._rows)
+            self._rows.append(tid)
+            self._R[self._row_of[tid]] = r[:2]
             return tr, True
         tr.frames += 1
         if det.id and det.id not in self._alias:
@@ -169,11 +182,18 @@ class Tracker:
         else:
             tr.samples = [*tr.samples[-(self.MEAN_OF - 1) :], r]
         tr.r = np.mean(tr.samples, axis=0)
+        self._R[self._row_of[tr.id]] = tr.r[:2]
         return tr, False
 
     def remove(self, tid: str) -> None:
         """Forget a track (picked, missed, rejected); its ids stay known (no re-detection)."""
-        self.tracks.pop(tid, None)
+        if self.tracks.pop(tid, None) is not None:
+            self._R[self._row_of.pop(tid)] = np.nan
+            if len(self._row_of) < len(self._rows) // 2:  # compact
+                self._rows = [t for t in self._rows if t in self._row_of]
+                R = np.array([self.tracks[t].r[:2] for t in self._rows]).reshape(-1, 2)
+                self._R = np.concatenate([R, np.empty((max(64, len(R)), 2))])
+                self._row_of = {t: i for i, t in enumerate(self._rows)}
 
     def finish(self, det_id: str) -> None:
         """An id refused at first sight: its later frames are not a new object."""

@@ -24,8 +24,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import (
     HistoryPolicy,
@@ -67,7 +66,7 @@ from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
 from par4_planner.ros.qos import EVENTS_QOS
 
 FRAME = "par4_base"
-PLAN_PERIOD = 0.005  # [s] between planning steps (a step plans at most one cycle)
+PLAN_PERIOD = 0.01  # [s] between planning steps (a step plans at most one cycle)
 OUTCOME = {
     State.PICKED: PickEvent.PICKED,
     State.MISSED: PickEvent.MISSED,
@@ -115,6 +114,7 @@ PARAMS = {
     "merge_distance": 0.02,
     "max_detection_age": 2.0,
     "min_confidence": 0.5,
+    "min_frames": 10,
     "queue_size": 50,
     "pipeline": 3,
     "send_margin": 0.12,
@@ -174,6 +174,7 @@ class PlannerNode(Node):
             pipeline=int(p["pipeline"]),
             send_margin=float(p["send_margin"]),
             min_confidence=float(p["min_confidence"]),
+            min_frames=int(p["min_frames"]),
         )
         self.start_tolerance = float(p["start_tolerance"])
         self.core = PickPlanner(self.robot, self.config, self.dyn)
@@ -187,8 +188,7 @@ class PlannerNode(Node):
         self.last_planning_ms = math.nan
 
         inputs = ReentrantCallbackGroup()  # services, action client, diagnostics
-        # topics in arrival order, one at a time (the belt filter needs its samples in order)
-        topics = MutuallyExclusiveCallbackGroup()
+        topics = inputs
         deep = QoSProfile(
             depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
         )
@@ -597,7 +597,11 @@ class PlannerNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run par4_driver planner``."""
-    run_node(PlannerNode, args, make_executor=lambda: MultiThreadedExecutor(num_threads=4))
+    # One executor thread, callbacks in arrival order: with rclpy's MultiThreadedExecutor an
+    # entity ready while its group is busy made the executor spin (100 % CPU, detections of a
+    # burst handled seconds late), and a reentrant group flooded its thread pool. Planning,
+    # the slow part, runs in its own thread (PlannerNode._planning_loop).
+    run_node(PlannerNode, args)
 
 
 if __name__ == "__main__":

@@ -80,7 +80,7 @@ def test_evenly_spaced_objects_are_all_picked_and_the_ledger_balances(dyn, strat
 
 
 def test_an_abort_requeues_the_cycles_after_it_and_waits_for_recovery(dyn) -> None:
-    cfg = PlannerConfig(pipeline=2)
+    cfg = PlannerConfig(pipeline=2, min_frames=1)
     pp = PickPlanner(dyn.config, cfg, dyn)
     for k in range(30):
         pp.on_belt(0.01 * k, V * 0.01 * k, V, True)

@@ -1,0 +1,295 @@
+"""The whole stack picking from the simulated belt: driver (mock), planner and conveyor_sim, each
+its own process started as a user starts it; the world's verdict is the truth."""
+
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rosutil import REPO, wait_until
+
+from par4_msgs.msg import PickEvent, WorldOutcome
+from par4_msgs.srv import RequestPick
+from par4_planner.ros.qos import EVENTS_QOS
+
+FINAL = {"picked", "missed", "rejected", "aborted"}
+
+
+def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
+    data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    d = data["par4_driver"]["ros__parameters"]
+    d["auto_start"] = True
+    d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)
+    d["max_overruns_per_s"] = 1000
+    d["hardware"]["fidelity"] = fidelity
+    # the world judges a grasp from the joint states around it: on this loaded machine the
+    # 250 Hz stream arrives with gaps beyond the default 20 ms (the grasp is then not judged)
+    w = data["par4_conveyor_sim"]["ros__parameters"]
+    w.update({"max_joint_gap": 0.05, "grasp_wait": 0.5})
+    w.update(sim)
+    out = tmp_path / "nodes.yaml"
+    out.write_text(yaml.safe_dump(data))
+    return str(out)
+
+
+def set_param(node, target: str, name: str, value: float) -> None:
+    cli = node.create_client(SetParameters, f"{target}/set_parameters")
+    assert cli.wait_for_service(timeout_sec=10)
+    pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    wait_until(fut.done, 10, f"{target} set_parameters")
+    assert fut.result().results[0].successful, fut.result().results[0].reason
+
+
+@pytest.fixture
+def stack(ros_process, ros_node, spin, tmp_path):
+    made = []
+
+    def start(fidelity: str = "ideal", **sim):
+        pf = stack_params(tmp_path, fidelity, sim)
+        drv = ros_process("driver", params_file=pf, ready=r"active: control loop running")
+        planner = ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
+        node = ros_node("stack_test")
+        events: list[PickEvent] = []
+        outcomes: list[WorldOutcome] = []
+        node.create_subscription(PickEvent, "pick_events", events.append, EVENTS_QOS)
+        node.create_subscription(
+            WorldOutcome, "conveyor_sim/outcomes", outcomes.append, EVENTS_QOS
+        )
+        ctx = spin(node)
+        ctx.__enter__()
+        made.append(ctx)
+        # the belt starts once everyone has discovered everyone (DDS discovery takes up to
+        # seconds here: a camera frame published before the planner matched it is lost, and
+        # the first objects were seen by the world only); no arrivals while it is stopped
+        speed = sim.get("belt_speed", 0.5)
+        sim_proc = ros_process(
+            "conveyor_sim",
+            params_file=pf,
+            ready=r"conveyor_sim ready",
+            params={"belt_speed": 0.0},
+        )
+        if sim.get("tracker", "publish") == "publish":
+            wait_until(
+                lambda: (
+                    node.count_publishers("vision/objects") >= 1
+                    and node.count_subscribers("vision/objects") >= 1
+                ),
+                20,
+                "camera and planner on vision/objects",
+            )
+        time.sleep(2.0)
+        set_param(node, "par4_conveyor_sim", "belt_speed", float(speed))
+        node.driver, node.params_file = drv, pf  # for the restart test
+        return node, events, outcomes, planner, sim_proc
+
+    yield start
+    for ctx in made:
+        ctx.__exit__(None, None, None)
+
+
+def test_the_stack_picks_the_belt_and_the_ledger_agrees_with_the_world(stack) -> None:
+    n_objects = 30  # 120 ppm for 15 s at 0.5 m/s
+    _, events, outcomes, planner, _ = stack("ideal", arrival_rate=120.0, max_objects=n_objects)
+    wait_until(lambda: len(outcomes) >= n_objects, 60, f"the world's verdict on {n_objects}")
+    time.sleep(0.5)
+    world = {o.object_id: o.outcome_name for o in outcomes}
+    final = {e.object_id: e.outcome_name for e in events if e.outcome_name in FINAL}
+    seen = {e.object_id for e in events if e.outcome_name == "detected"}
+    placed = [o for o in outcomes if o.outcome_name == "placed"]
+    err = np.array([o.interception_error for o in placed])
+    for oid, verdict in sorted(world.items()):
+        if verdict != "placed":
+            why = [e.reason for e in events if e.object_id == oid and e.reason]
+            print(f"{oid}: world {verdict}, planner {final.get(oid)}: {why}")
+    for e in events:
+        if e.outcome_name == "accepted":
+            t_ev = e.header.stamp.sec + e.header.stamp.nanosec * 1e-9
+            t_pk = e.planned_pick_time.sec + e.planned_pick_time.nanosec * 1e-9
+            print(f"  {e.object_id} accepted at {t_ev:.3f}, pick {t_pk - t_ev:+.3f} s later")
+    print(
+        f"world: {collections.Counter(world.values())}; planner: "
+        f"{collections.Counter(final.values())}; interception error p50/p99/max "
+        f"{np.percentile(err, 50) * 1e3:.3f}/{np.percentile(err, 99) * 1e3:.3f}/"
+        f"{err.max() * 1e3:.3f} mm"
+    )
+    # the ledger balances: every object seen has exactly one final outcome by now
+    assert seen == set(final), seen ^ set(final)
+    assert len(seen) == n_objects
+    # the planner's claims agree with the world's verdict per object
+    for oid, verdict in world.items():
+        if verdict == "placed":
+            assert final.get(oid) == "picked", (oid, final.get(oid))
+    # the planner's claims the world contradicts (a grasp the planner cannot see fail)
+    wrong = [oid for oid, f in final.items() if f == "picked" and world.get(oid) != "placed"]
+    assert len(wrong) <= 1, wrong
+    # 30 objects: 29 is 96.7 %; the issue's 99 % (and 150 ppm) is measured by
+    # bench/bench_conveyor.py over longer runs, with the rate sweep
+    assert len(placed) >= n_objects - 1, collections.Counter(world.values())
+    # the true error at the grasp (detection noise averaged over 10 frames, ideal mock)
+    assert np.percentile(err, 50) <= 0.5e-3
+    assert np.percentile(err, 99) <= 1.0e-3
+    assert planner.proc.poll() is None
+
+
+def test_bad_requests_get_their_code_and_the_node_keeps_serving(stack) -> None:
+    node, events, _, planner, _ = stack("ideal", arrival_rate=30.0, tracker="request")
+    cli = node.create_client(RequestPick, "request_pick")
+    assert cli.wait_for_service(timeout_sec=10)
+
+    def ask(**fields) -> RequestPick.Response:
+        req = RequestPick.Request()
+        o = req.object
+        o.id = fields.get("id", "test-1")
+        o.class_name = "box"
+        now = node.get_clock().now().nanoseconds
+        stamp = now + int(fields.get("dt", 0.0) * 1e9)
+        o.stamp.sec, o.stamp.nanosec = stamp // 10**9, stamp % 10**9
+        o.position.x, o.position.y, o.position.z = fields.get("pos", (-0.6, 0.0, -0.7))
+        o.yaw = fields.get("yaw", 0.0)
+        o.belt_position = float("nan")
+        o.confidence = fields.get("confidence", 0.9)
+        req.place_position.x, req.place_position.y, req.place_position.z = fields.get(
+            "place", (0.0, 0.30, -0.65)
+        )
+        req.place_yaw = 0.0
+        fut = cli.call_async(req)
+        wait_until(fut.done, 10, "request_pick answer")
+        return fut.result()
+
+    wait_until(lambda: any(e.outcome_name == "accepted" for e in events), 30, "a first pick")
+    cases = [
+        ({"pos": (float("nan"), 0.0, -0.7)}, RequestPick.Response.INVALID, "position.x"),
+        ({"id": ""}, RequestPick.Response.INVALID, "id is empty"),
+        ({"confidence": 1.5}, RequestPick.Response.INVALID, "confidence"),
+        ({"dt": 3600.0}, RequestPick.Response.INVALID, "future"),
+        ({"dt": -7200.0}, RequestPick.Response.INVALID, "old"),
+        ({"pos": (0.39, 0.0, -0.7)}, RequestPick.Response.LATE, "pick window"),
+        ({"pos": (-0.6, 0.7, -0.7)}, RequestPick.Response.UNREACHABLE, "workspace"),
+        ({"place": (0.1, 0.3, -0.65)}, RequestPick.Response.INVALID, "place station"),
+    ]
+    for fields, code, words in cases:
+        res = ask(**fields)
+        assert res.code == code, (fields, res.code, res.reason)
+        assert words in res.reason, res.reason
+        assert not res.accepted
+    ok = ask(id="test-ok")
+    assert ok.accepted, ok.reason
+    dup = ask(id="test-ok")
+    assert dup.code == RequestPick.Response.DUPLICATE
+    # and picking goes on (the world's own requests keep being served)
+    n = sum(e.outcome_name == "accepted" for e in events)
+    wait_until(lambda: sum(e.outcome_name == "accepted" for e in events) > n, 30, "more picks")
+    assert planner.proc.poll() is None
+
+
+def test_a_burst_of_1000_detections_keeps_the_node_serving_and_counting(
+    ros_process, ros_node, spin, tmp_path
+) -> None:
+    """1000 objects in one second (no driver: nothing is picked), a belt stream beside them:
+    every object is accounted for (queued, or rejected when the queue is full) and a request
+    during the burst is answered."""
+    from par4_msgs.msg import ConveyorState, TrackedObject, TrackedObjectArray
+
+    pf = stack_params(tmp_path, "ideal", {})
+    ros_process("planner", params_file=pf, ready=r"planner ready", timeout=60)
+    node = ros_node("burst_test")
+    events: list[PickEvent] = []
+    node.create_subscription(PickEvent, "pick_events", events.append, EVENTS_QOS)
+    qos = 1000
+    belt = node.create_publisher(ConveyorState, "conveyor/state", qos)
+    cam = node.create_publisher(TrackedObjectArray, "vision/objects", qos)
+    cli = node.create_client(RequestPick, "request_pick")
+    with spin(node):
+        assert cli.wait_for_service(timeout_sec=10)
+        wait_until(lambda: cam.get_subscription_count() >= 1, 10, "the planner on vision/objects")
+        t0 = node.get_clock().now().nanoseconds * 1e-9
+
+        def belt_msg(t: float) -> ConveyorState:
+            m = ConveyorState()
+            ns = int(t * 1e9)
+            m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
+            m.header.frame_id = "par4_base"
+            m.position, m.velocity, m.running = 0.5 * (t - t0), 0.5, True
+            m.direction.x = 1.0
+            return m
+
+        answers = []
+        for k in range(100):  # 100 frames of 10 objects over 1 s
+            t = node.get_clock().now().nanoseconds * 1e-9  # stamps from the clock, not k
+            belt.publish(belt_msg(t))
+            frame = TrackedObjectArray()
+            frame.header.frame_id = "par4_base"
+            for j in range(10):
+                o = TrackedObject()
+                o.id, o.class_name = f"b{k}-{j}", "box"
+                ns = int(t * 1e9)
+                o.stamp.sec, o.stamp.nanosec = ns // 10**9, ns % 10**9
+                # 3 cm apart in belt coordinates along, 2.4 cm across: 1000 distinct objects
+                o.position.x = -0.7 - 0.03 * k + 0.5 * (t - t0)
+                o.position.y, o.position.z = -0.12 + 0.024 * j, -0.7
+                o.belt_position, o.confidence = 0.5 * (t - t0), 0.9
+                frame.objects.append(o)
+            frame.header.stamp = frame.objects[0].stamp
+            cam.publish(frame)
+            if k == 50:
+                req = RequestPick.Request()
+                req.object.id = "during-burst"
+                req.object.stamp = frame.header.stamp
+                req.object.position.x, req.object.position.z = -0.6, -0.7
+                req.object.confidence = 0.9
+                req.object.belt_position = float("nan")
+                answers.append((time.monotonic(), cli.call_async(req)))
+            time.sleep(0.01)
+        _, fut = answers[0]
+        wait_until(fut.done, 20, "request_pick answer during the burst")
+        # the node kept serving: it judged the request on its merits (NOT_READY below), so it
+        # took it less than max_detection_age (2 s) after its capture stamp, in mid-burst
+        res = fut.result()
+        # no driver: refused as not ready, with its reason, and promptly
+        assert res.code == RequestPick.Response.NOT_READY, res.reason
+        try:
+            wait_until(
+                lambda: len({e.object_id for e in events if e.outcome_name == "detected"}) >= 1000,
+                30,
+                "a detected event for each of the 1000 objects",
+            )
+        finally:
+            print(collections.Counter(e.outcome_name for e in events))
+    seen = {e.object_id for e in events if e.outcome_name == "detected"}
+    final = {e.object_id: e.outcome_name for e in events if e.outcome_name in FINAL}
+    queued = {e.object_id for e in events if e.outcome_name == "queued"} - set(final)
+    assert len(seen) == 1000
+    # each object is either still queued or has its final outcome (full queue: rejected)
+    assert seen == queued | set(final)
+    assert not (queued & set(final))
+    full = [oid for oid, o in final.items() if o == "rejected"]
+    assert full, "the 50-object queue filled up"
+    reasons = {e.reason for e in events if e.object_id in full and e.outcome_name == "rejected"}
+    assert reasons == {"the pick queue is full"}
+
+
+def test_a_driver_restart_aborts_the_pick_in_progress_and_picking_resumes(
+    stack, ros_process
+) -> None:
+    node, events, _, planner, _ = stack("ideal", arrival_rate=60.0)
+
+    def count(name: str) -> int:
+        return sum(e.outcome_name == name for e in events)
+
+    wait_until(lambda: count("picked") >= 2, 30, "two picks")
+    wait_until(lambda: count("accepted") > count("picked") + count("aborted"), 10, "in motion")
+    assert node.driver.stop() == 0  # Ctrl-C: a controlled stop, the process ends
+    wait_until(lambda: count("aborted") >= 1, 15, "the pick in progress aborted")
+    aborted = [e for e in events if e.outcome_name == "aborted"]
+    assert any("driver" in e.reason for e in aborted), [e.reason for e in aborted]
+    picked_before = count("picked")
+    ros_process("driver", params_file=node.params_file, ready=r"active: control loop running")
+    wait_until(lambda: count("picked") >= picked_before + 2, 40, "picks after the restart")
+    assert "recovery" in planner.output
+    assert planner.proc.poll() is None
