@@ -293,3 +293,50 @@ def test_a_driver_restart_aborts_the_pick_in_progress_and_picking_resumes(
     wait_until(lambda: count("picked") >= picked_before + 2, 40, "picks after the restart")
     assert "recovery" in planner.output
     assert planner.proc.poll() is None
+
+
+def test_plan_cycle_plans_offline_and_refuses_bad_requests(ros_process, ros_node, spin, tmp_path):
+    from par4_msgs.srv import PlanCycle
+
+    pf = stack_params(tmp_path, "ideal", {})
+    ros_process("planner", params_file=pf, ready=r"planner ready", timeout=60)
+    node = ros_node("plan_cycle_test")
+    cli = node.create_client(PlanCycle, "plan_cycle")
+    nan = float("nan")
+
+    def call(**f) -> PlanCycle.Response:
+        req = PlanCycle.Request()
+        req.start_position.x, req.start_position.y, req.start_position.z = f.get(
+            "start", (-0.1525, 0.0, -0.625)
+        )
+        req.goal_position.x, req.goal_position.y, req.goal_position.z = f.get(
+            "goal", (0.1525, 0.0, -0.625)
+        )
+        req.goal_velocity.x = f.get("goal_vx", 0.0)
+        req.law = f.get("law", PlanCycle.Request.LAW_TIME_OPTIMAL)
+        for name in ("duration", "rise", "corner", "max_acceleration", "max_jerk"):
+            setattr(req, name, nan)
+        req.max_cartesian_jerk, req.payload = nan, nan
+        fut = cli.call_async(req)
+        wait_until(fut.done, 30, "plan_cycle answer")
+        return fut.result()
+
+    with spin(node):
+        assert cli.wait_for_service(timeout_sec=10)
+        ok = call()
+        assert ok.success, ok.message
+        assert 0.1 < ok.duration < 0.5
+        assert len(ok.trajectory.points) > 100
+        assert len(ok.peak_torque) == 4
+        # towards a belt at 0.5 m/s: the last point moves with it (joint speeds not zero)
+        belt = call(goal=(0.1525, 0.0, -0.70), goal_vx=0.5)
+        assert belt.success, belt.message
+        assert max(abs(v) for v in belt.trajectory.points[-1].velocities) > 0.1
+        far = call(goal=(0.9, 0.0, -0.625))
+        assert not far.success
+        assert far.code == PlanCycle.Response.UNREACHABLE, far.message
+        bad = call(start=(nan, 0.0, -0.625))
+        assert not bad.success
+        assert bad.code == PlanCycle.Response.INVALID_REQUEST, bad.message
+        unknown = call(law=99)
+        assert unknown.code == PlanCycle.Response.INVALID_REQUEST, unknown.message
