@@ -179,10 +179,17 @@ def ros_argv(
 
 @contextlib.contextmanager
 def spinning(*nodes: object) -> Iterator[object]:
-    """Spin ``nodes`` in a MultiThreadedExecutor on a background thread for the ``with`` block."""
-    from rclpy.executors import MultiThreadedExecutor
+    """Spin ``nodes`` in a SingleThreadedExecutor on a background thread for the ``with`` block.
 
-    executor = MultiThreadedExecutor(num_threads=4)
+    Not the MultiThreadedExecutor: with a node's default (mutually exclusive) callback group,
+    a topic that is ready while another callback runs cannot be dispatched and rclpy 7.1.6's
+    MultiThreadedExecutor spins on it, starving this process (observer lag of 0.2-0.5 s under
+    load: joint states, frames and results seen late; the planner node had the same defect).
+    Tests block in their own thread, never in a callback, so one executor thread suffices.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)  # type: ignore[arg-type]
     thread = threading.Thread(target=executor.spin, daemon=True)
