@@ -36,7 +36,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import report
@@ -83,7 +83,7 @@ class Listener:
             WorldOutcome, "conveyor_sim/outcomes", self.outcomes.append, EVENTS_QOS
         )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
-        self.ex = MultiThreadedExecutor(num_threads=2)
+        self.ex = SingleThreadedExecutor()  # see StackClient: no multi-threaded spin
         self.ex.add_node(self.node)
         self.thread = threading.Thread(target=self.ex.spin, daemon=True)
         self.thread.start()

@@ -21,6 +21,10 @@ def test_demo_runs_cycles_and_writes_summary_and_plot(tmp_path) -> None:
             "ideal",
             "--out",
             str(out),
+            # this machine's host stalls reach 25-200 ms (bench_driver's bare loop): the demo's
+            # 20 ms watchdog stopped it in CI; the watchdog is tested on its own
+            "--max-period",
+            "0.2",
         ],
         cwd=REPO,
         capture_output=True,

@@ -14,7 +14,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -83,7 +83,9 @@ class StackClient:
         if poses:
             self.node.create_subscription(PoseStamped, "tcp_pose", self._on_pose, 200)
         self._enable = None
-        self.executor = MultiThreadedExecutor(num_threads=2)
+        # one thread: rclpy's MultiThreadedExecutor spins on a topic ready while the node's
+        # (mutually exclusive) group is busy, starving this process (demo goals sent late)
+        self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()

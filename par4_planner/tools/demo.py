@@ -31,11 +31,13 @@ PICK = np.array([-0.1525, 0.0, -0.65, 0.0])
 PLACE = np.array([0.1525, 0.0, -0.65, 0.0])
 
 
-def params_file(directory: Path, fidelity: str) -> Path:
+def params_file(directory: Path, fidelity: str, max_period: float | None = None) -> Path:
     data = yaml.safe_load(default_config_path("nodes.yaml").read_text())
     p = data["par4_driver"]["ros__parameters"]
     p["auto_start"] = True
     p["hardware"]["fidelity"] = fidelity
+    if max_period is not None:
+        p["max_period"] = max_period
     out = directory / "demo_nodes.yaml"
     out.write_text(yaml.safe_dump(data))
     return out
@@ -47,6 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fidelity", default="servo", choices=["ideal", "servo"])
     ap.add_argument("--law", default="time_optimal", choices=[law.value for law in Law])
     ap.add_argument("--out", type=Path, default=Path("bench/results/demo.png"))
+    ap.add_argument(
+        "--max-period",
+        type=float,
+        default=None,
+        help="driver watchdog [s] (default: config/nodes.yaml's max_period, 20 ms)",
+    )
     ap.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
@@ -63,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     tmp = Path(tempfile.mkdtemp(prefix="par4_demo_"))
-    pf = params_file(tmp, args.fidelity)
+    pf = params_file(tmp, args.fidelity, args.max_period)
     procs = []
     client = None
     try:
