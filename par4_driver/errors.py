@@ -21,5 +21,13 @@ class PlanningError(Par4Error):
     """A motion could not be planned, or a planned motion violates a limit."""
 
 
+class InvalidMotionRequest(PlanningError, ValueError):  # noqa: N818 - names the condition
+    """A planning request with invalid values (NaN, wrong sizes, a missing parameter)."""
+
+
+class UnreachablePose(PlanningError):  # noqa: N818 - names the condition
+    """A start or goal pose outside the workspace or the joint limits."""
+
+
 class HardwareError(Par4Error):
     """A hardware plugin is missing, broken, or reported a fault."""

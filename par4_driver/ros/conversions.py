@@ -43,6 +43,12 @@ def time_to_seconds(t: Time) -> float:
     return t.sec + t.nanosec * 1e-9
 
 
+def seconds_to_time(s: float) -> Time:
+    """A ROS time [s since the epoch] as builtin_interfaces/Time (negative: zero)."""
+    ns = max(round(s * 1e9), 0)
+    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+
+
 def yaw_quaternion(yaw: float) -> Quaternion:
     """Rotation about +z by ``yaw`` [rad]."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))

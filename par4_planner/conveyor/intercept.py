@@ -300,7 +300,6 @@ class CyclePlanner:
     def _plan(
         self, track: Track, belt: BeltEstimator, v: float, t_ready: float, options: MoveOptions
     ) -> CyclePlan:
-        t_wall = time.perf_counter()
         c = self.config
         vel = belt.direction * v
         t_in, t_out = self.window_times(track, belt, v)
@@ -385,7 +384,7 @@ class CyclePlanner:
                 (seq.start_of(1) + c.grasp_delay, "vacuum", True),
                 (t_vac_off, "vacuum", False),
             ),
-            planning_time=time.perf_counter() - t_wall,
+            planning_time=0.0,  # set by ``plan``, around the retry too
             iterations=it,
         )
 

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from par4_driver.control.moves import AxisLimits
-from par4_driver.errors import PlanningError
+from par4_driver.errors import InvalidMotionRequest, PlanningError, UnreachablePose
 from par4_driver.model.config import Payload, RobotConfig
 from par4_driver.model.dynamics import Dynamics
 from par4_planner.motion.limits import JointLimitSet, require_within_limits
@@ -137,7 +137,9 @@ def _poses(
     b = np.asarray(goal, dtype=float)
     for name, p in (("start", a), ("goal", b)):
         if p.shape != (4,) or not np.all(np.isfinite(p)):
-            raise PlanningError(f"{name} pose {p.tolist()} must be 4 finite values (x, y, z, yaw)")
+            raise InvalidMotionRequest(
+                f"{name} pose {p.tolist()} must be 4 finite values (x, y, z, yaw)"
+            )
     kin = dyn.kin
     ws = dyn.config.workspace
     th0 = float(kin.plate_angle(a[3]))
@@ -148,7 +150,7 @@ def _poses(
     rep = kin.igm_report(np.array([[a[0], a[1], a[2], th0], [b[0], b[1], b[2], th1]]))
     for i, (name, p) in enumerate((("start", a), ("goal", b))):
         if not rep.ok[i]:
-            raise PlanningError(
+            raise UnreachablePose(
                 f"{name} pose {p.tolist()} is unreachable within the joint limits "
                 f"(chains reachable: {rep.reachable[i].tolist()}, within limits: "
                 f"{rep.within_limits[i].tolist()})"
@@ -178,8 +180,9 @@ def plan_move(
     given: then the path is planned in a frame that drifts from the start velocity to the end
     velocity (``PathTrajectory``), so the tool leaves or meets a moving belt at its speed,
     position and velocity matched. The path's end is ``goal`` minus the drift over the move,
-    which depends on the duration: solved by fixed-point iteration until the tool's end point
-    is within ``DRIFT_TOLERANCE`` of ``goal``. The Cartesian acceleration bound of the path law
+    which depends on the duration: re-planned until the tool's end point is within
+    ``DRIFT_TOLERANCE`` of ``goal``, the residual then blended in with zero speed and
+    acceleration at both ends (the end is exact). The Cartesian acceleration bound of the path law
     is lowered by the drift's peak acceleration (15/8 |Δv| / T), so the sum stays within
     ``a_max``. Ruckig moves are rest to rest only.
 
@@ -274,7 +277,7 @@ DRIFT_TOLERANCE = 3e-3
 def _velocity(name: str, v: ArrayLike | None) -> np.ndarray:
     out = np.zeros(3) if v is None else np.asarray(v, dtype=float)
     if out.shape != (3,) or not np.all(np.isfinite(out)):
-        raise PlanningError(f"{name} velocity {out.tolist()} must be 3 finite values [m/s]")
+        raise InvalidMotionRequest(f"{name} velocity {out.tolist()} must be 3 finite values [m/s]")
     return out
 
 
@@ -330,7 +333,7 @@ def _plan_trajectory(
             )
         elif law is Law.TORQUE_MINIMAL:
             if options.duration is None:
-                raise PlanningError("torque-minimal law: MoveOptions.duration is required")
+                raise InvalidMotionRequest("torque-minimal law: MoveOptions.duration is required")
             tl, _ = torque_minimal_law(
                 path,
                 config,

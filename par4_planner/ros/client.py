@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
@@ -22,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.model.config import JOINT_NAMES
 from par4_driver.ros.compat import ActionClient
-from par4_driver.ros.conversions import point_msg
+from par4_driver.ros.conversions import point_msg, seconds_to_time
 from par4_msgs.action import ExecuteTrajectory
 from par4_planner.motion.trajectory import TrajectorySamples
 from par4_planner.ros.processes import installed_executable, start_node, stop_node
@@ -60,8 +59,7 @@ def trajectory_msg(
         for k in range(0, len(samples.t), every)
     ]
     if start is not None:
-        ns = round(start * 1e9)
-        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        msg.header.stamp = seconds_to_time(start)
     return msg
 
 

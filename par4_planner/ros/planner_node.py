@@ -24,7 +24,6 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import (
     HistoryPolicy,
@@ -34,14 +33,19 @@ from rclpy.qos import (
 )
 from rclpy.wait_for_message import wait_for_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.control.execution import ResultCode
-from par4_driver.errors import Par4Error, PlanningError
+from par4_driver.errors import (
+    InvalidMotionRequest,
+    KinematicsError,
+    Par4Error,
+    PlanningError,
+    UnreachablePose,
+)
 from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
 from par4_driver.model.dynamics import Dynamics
 from par4_driver.ros.compat import ActionClient, run_node
-from par4_driver.ros.conversions import point_msg, seconds_to_duration, time_to_seconds
+from par4_driver.ros.conversions import seconds_to_duration, seconds_to_time, time_to_seconds
 from par4_msgs.action import ExecuteTrajectory
 from par4_msgs.msg import ConveyorState, PickEvent, TimedOutput, TrackedObjectArray
 from par4_msgs.srv import PlanCycle, RequestPick
@@ -63,6 +67,8 @@ from par4_planner.conveyor.planner import (
 )
 from par4_planner.conveyor.tracking import Detection, TrackerConfig
 from par4_planner.motion.cycle import Law, MoveOptions, PathShape, plan_move
+from par4_planner.motion.limits import LimitExceeded
+from par4_planner.ros.client import trajectory_msg
 from par4_planner.ros.qos import EVENTS_QOS
 
 FRAME = "par4_base"
@@ -121,11 +127,6 @@ PARAMS = {
     "start_tolerance": 0.002,
     "diagnostics_rate": 1.0,
 }
-
-
-def _stamp(t: float) -> Time:
-    ns = max(round(t * 1e9), 0)
-    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
 
 
 class PlannerNode(Node):
@@ -187,17 +188,11 @@ class PlannerNode(Node):
         self.leads: list[float] = []  # how long before its start each cycle was sent [s]
         self.last_planning_ms = math.nan
 
-        inputs = ReentrantCallbackGroup()  # services, action client, diagnostics
-        topics = inputs
         deep = QoSProfile(
             depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
         )
-        self.create_subscription(
-            TrackedObjectArray, "vision/objects", self._on_objects, deep, callback_group=topics
-        )
-        self.create_subscription(
-            ConveyorState, "conveyor/state", self._on_belt, deep, callback_group=topics
-        )
+        self.create_subscription(TrackedObjectArray, "vision/objects", self._on_objects, deep)
+        self.create_subscription(ConveyorState, "conveyor/state", self._on_belt, deep)
         # joint_states (250-1000 Hz) are read once per recovery, through a node of their own
         # that no executor spins (rclpy.wait_for_message): subscribed all the time, their
         # callbacks kept this Python executor busy (94 % of a core, belt states seconds late),
@@ -205,14 +200,10 @@ class PlannerNode(Node):
         self.js_node = rclpy.create_node("par4_planner_joints")
         self.pub_events = self.create_publisher(PickEvent, "pick_events", EVENTS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_service(RequestPick, "request_pick", self._on_request, callback_group=inputs)
-        self.create_service(PlanCycle, "plan_cycle", self._on_plan_cycle, callback_group=inputs)
-        self.action = ActionClient(
-            self, ExecuteTrajectory, "execute_trajectory", callback_group=inputs
-        )
-        self.create_timer(
-            1.0 / float(p["diagnostics_rate"]), self._diagnostics, callback_group=inputs
-        )
+        self.create_service(RequestPick, "request_pick", self._on_request)
+        self.create_service(PlanCycle, "plan_cycle", self._on_plan_cycle)
+        self.action = ActionClient(self, ExecuteTrajectory, "execute_trajectory")
+        self.create_timer(1.0 / float(p["diagnostics_rate"]), self._diagnostics)
         # Planning runs in a thread of its own, not in an executor callback: a 20-100 ms plan
         # in a timer callback left the timer ready and its group busy, and rclpy's
         # MultiThreadedExecutor spun on that (100 % of a core, planning slowed to seconds)
@@ -282,7 +273,7 @@ class PlannerNode(Node):
         res.code = code.value
         res.accepted = code is RequestCode.ACCEPTED
         res.reason = reason
-        res.expected_pick_time = _stamp(t_pick) if res.accepted else Time()
+        res.expected_pick_time = seconds_to_time(t_pick) if res.accepted else Time()
         if not res.accepted:
             self.get_logger().info(f"request_pick {det.id!r} refused ({code.name}): {reason}")
         self._publish_events()
@@ -342,19 +333,9 @@ class PlannerNode(Node):
             break
         self._publish_events()
 
-    def _trajectory(self, samples, start: float) -> JointTrajectory:
-        msg = JointTrajectory()
-        msg.header.stamp = _stamp(start)
-        msg.joint_names = list(JOINT_NAMES)
-        msg.points = [
-            point_msg(samples.q[k], samples.qd[k], samples.qdd[k], samples.tau[k], samples.t[k])
-            for k in range(len(samples.t))
-        ]
-        return msg
-
     def _send(self, plan: CyclePlan) -> None:
         goal = ExecuteTrajectory.Goal()
-        goal.trajectory = self._trajectory(plan.samples, plan.t_start)
+        goal.trajectory = trajectory_msg(plan.samples, plan.t_start)
         goal.outputs = [
             TimedOutput(time_from_start=seconds_to_duration(t), name=name, value=value)
             for t, name, value in plan.outputs
@@ -456,7 +437,7 @@ class PlannerNode(Node):
             time.sleep(0.5)
             return
         goal = ExecuteTrajectory.Goal()
-        goal.trajectory = self._trajectory(move.samples, 0.0)
+        goal.trajectory = trajectory_msg(move.samples)
         self.get_logger().info(
             f"recovery: {np.linalg.norm(here[:3] - place[:3]) * 1e3:.1f} mm back to the place "
             "station"
@@ -482,9 +463,9 @@ class PlannerNode(Node):
 
         try:
             if req.law not in LAWS:
-                raise PlanningError(f"unknown law {req.law} (LAW_* constants)")
+                raise InvalidMotionRequest(f"unknown law {req.law} (LAW_* constants)")
             if req.path not in PATHS:
-                raise PlanningError(f"unknown path {req.path} (PATH_* constants)")
+                raise InvalidMotionRequest(f"unknown path {req.path} (PATH_* constants)")
             base = MoveOptions()
             opts = MoveOptions(
                 law=LAWS[req.law],
@@ -511,24 +492,22 @@ class PlannerNode(Node):
                 end_velocity=[gv.x, gv.y, gv.z],
             )
         except (PlanningError, ValueError) as e:
-            text = str(e)
             res.success = False
-            res.code = (
-                PlanCycle.Response.UNREACHABLE
-                if "unreachable" in text
-                else PlanCycle.Response.LIMIT_VIOLATED
-                if "limit" in text
-                else PlanCycle.Response.INVALID_REQUEST
-                if "must be" in text or "unknown" in text
-                else PlanCycle.Response.PLANNING_FAILED
-            )
-            res.message = text
+            if isinstance(e, UnreachablePose | KinematicsError):
+                res.code = PlanCycle.Response.UNREACHABLE
+            elif isinstance(e, LimitExceeded):
+                res.code = PlanCycle.Response.LIMIT_VIOLATED
+            elif isinstance(e, ValueError):  # InvalidMotionRequest, a bad payload (ConfigError)
+                res.code = PlanCycle.Response.INVALID_REQUEST
+            else:
+                res.code = PlanCycle.Response.PLANNING_FAILED
+            res.message = str(e)
             res.planning_time = time.perf_counter() - t0
             return res
         s = move.samples
         res.success = True
         res.code = PlanCycle.Response.SUCCESS
-        res.trajectory = self._trajectory(s, 0.0)
+        res.trajectory = trajectory_msg(s)
         res.duration = move.duration
         res.peak_torque = [float(v) for v in np.abs(s.tau).max(axis=0)]
         res.peak_acceleration = float(np.linalg.norm(s.Xdd[:, :3], axis=1).max())
@@ -546,14 +525,14 @@ class PlannerNode(Node):
     @staticmethod
     def _event_msg(e: Event) -> PickEvent:
         m = PickEvent()
-        m.header.stamp = _stamp(e.stamp)
+        m.header.stamp = seconds_to_time(e.stamp)
         m.header.frame_id = FRAME
         m.object_id = e.object_id
         m.outcome = OUTCOME[e.state]
         m.outcome_name = e.state.value
         m.reason = e.reason
-        m.detection_time = _stamp(e.detection_time)
-        m.planned_pick_time = _stamp(e.planned_pick_time)
+        m.detection_time = seconds_to_time(e.detection_time)
+        m.planned_pick_time = seconds_to_time(e.planned_pick_time)
         m.pick_position.x, m.pick_position.y, m.pick_position.z = (
             float(v) for v in e.pick_position
         )
