@@ -212,3 +212,25 @@ def wait_until(
         if time.monotonic() > deadline:
             raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
         time.sleep(poll)
+
+
+def set_parameter(node, target: str, name: str, value: object, timeout: float = 10.0):
+    """``target``'s set_parameters service with one value (bool, float, int or str, typed as
+    given); returns the SetParametersResult (``successful``, ``reason``)."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    pv = ParameterValue()
+    if isinstance(value, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, str(value)
+    cli = node.create_client(SetParameters, f"{target}/set_parameters")
+    assert cli.wait_for_service(timeout_sec=timeout)
+    fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    wait_until(fut.done, timeout, f"{target} set_parameters {name}")
+    return fut.result().results[0]

@@ -9,9 +9,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rosutil import REPO, wait_until
+from rosutil import REPO, set_parameter, wait_until
 
 from par4_msgs.msg import PickEvent, WorldOutcome
 from par4_msgs.srv import RequestPick
@@ -38,12 +36,8 @@ def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
 
 
 def set_param(node, target: str, name: str, value: float) -> None:
-    cli = node.create_client(SetParameters, f"{target}/set_parameters")
-    assert cli.wait_for_service(timeout_sec=10)
-    pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-    fut = cli.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-    wait_until(fut.done, 10, f"{target} set_parameters")
-    assert fut.result().results[0].successful, fut.result().results[0].reason
+    res = set_parameter(node, target, name, value)
+    assert res.successful, res.reason
 
 
 @pytest.fixture

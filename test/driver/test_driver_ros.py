@@ -22,9 +22,7 @@ from driver_helpers import (
 )
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rosutil import spinning, wait_until
+from rosutil import set_parameter, spinning, wait_until
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -374,18 +372,8 @@ def test_stop_from_full_speed_respects_jerk_and_torque(driver, dyn) -> None:
 
 
 def _set_hw_param(node, name: str, value) -> None:
-    cli = node.create_client(SetParameters, "par4_driver/set_parameters")
-    assert cli.wait_for_service(timeout_sec=10)
-    pv = ParameterValue()
-    if isinstance(value, bool):
-        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
-    elif isinstance(value, float):
-        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
-    else:
-        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, int(value)
-    req = SetParameters.Request(parameters=[Parameter(name=f"hardware.{name}", value=pv)])
-    res = cli.call(req, timeout_sec=10)
-    assert res.results[0].successful, res.results[0].reason
+    res = set_parameter(node, "par4_driver", f"hardware.{name}", value)
+    assert res.successful, res.reason
 
 
 @pytest.mark.parametrize(

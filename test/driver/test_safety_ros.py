@@ -12,9 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from driver_helpers import JOINTS, home_joints
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rosutil import wait_until
+from rosutil import set_parameter, wait_until
 from trajectory_msgs.msg import JointTrajectory
 
 from par4_driver.control.execution import ResultCode
@@ -22,25 +20,9 @@ from par4_driver.ros.conversions import point_msg
 from par4_msgs.action import ExecuteTrajectory
 
 
-def _value(value) -> ParameterValue:
-    pv = ParameterValue()
-    if isinstance(value, bool):
-        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
-    elif isinstance(value, float):
-        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
-    elif isinstance(value, int):
-        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
-    else:
-        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
-    return pv
-
-
 def set_param(node, name: str, value):
     """set_parameters on the driver; returns the SetParametersResult."""
-    cli = node.create_client(SetParameters, "par4_driver/set_parameters")
-    assert cli.wait_for_service(timeout_sec=10)
-    req = SetParameters.Request(parameters=[Parameter(name=name, value=_value(value))])
-    return cli.call(req, timeout_sec=10).results[0]
+    return set_parameter(node, "par4_driver", name, value)
 
 
 def transition(node, tid: int) -> bool:
