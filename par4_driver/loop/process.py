@@ -26,6 +26,7 @@ import gc
 import multiprocessing as mp
 import os
 import pickle
+import resource
 import select
 import signal
 import socket
@@ -104,6 +105,7 @@ class LoopStats:
         self.commands = 0.0  # time handling the node's commands [s], and the longest
         self.command_max = 0.0
         self.commands_slow = 0  # periods whose command handling took over COMMAND_SLOW
+        self.command_waits = 0  # periods whose command handling blocked (voluntary switch)
         self.gc_time = 0.0  # time in the garbage collector [s], collections, and the longest
         self.gc_runs = 0
         self.gc_max = 0.0
@@ -165,6 +167,7 @@ class LoopStats:
             "command_us_per_period": self.commands / max(self.n, 1) * 1e6,
             "command_max_ms": self.command_max * 1e3,
             "commands_slow": float(self.commands_slow),
+            "command_waits": float(self.command_waits),
             "gc_runs": float(self.gc_runs),
             "gc_us_per_period": self.gc_time / max(self.n, 1) * 1e6,
             "gc_max_ms": self.gc_max * 1e3,
@@ -253,6 +256,10 @@ class _CommandReader:
     def wait(self, timeout: float) -> None:
         """Wait up to ``timeout`` [s] for bytes (used while the loop is inactive)."""
         select.select([self.sock], [], [], timeout)
+
+    def ready(self) -> bool:
+        """Bytes (or EOF) are waiting: ``take`` has something to read."""
+        return bool(self._poll.poll(0))
 
     def take(self) -> list[pr.Command]:
         """The commands complete by now, in order (raises EOFError when the node is gone)."""
@@ -531,13 +538,19 @@ class _Loop:
             self.events.flush()
             if self.deferred is not None:
                 self._finish_deferred(now)
-            t_cmd = time.monotonic()
-            for req in self.commands.take():
-                self._reply(req, now)
-            d_cmd = time.monotonic() - t_cmd
-            stats.commands += d_cmd
-            stats.command_max = max(stats.command_max, d_cmd)
-            stats.commands_slow += d_cmd > stats.COMMAND_SLOW
+            if self.commands.ready():  # most periods: nothing came, nothing to measure
+                t_cmd = time.monotonic()
+                waits = resource.getrusage(resource.RUSAGE_THREAD).ru_nvcsw
+                for req in self.commands.take():
+                    self._reply(req, now)
+                d_cmd = time.monotonic() - t_cmd
+                # a voluntary context switch meanwhile: the loop waited (in recv, on a full
+                # reply pipe, a lock); a host stall is no switch of ours and is not counted
+                waits = resource.getrusage(resource.RUSAGE_THREAD).ru_nvcsw - waits
+                stats.commands += d_cmd
+                stats.command_max = max(stats.command_max, d_cmd)
+                stats.commands_slow += d_cmd > stats.COMMAND_SLOW
+                stats.command_waits += waits > 0
 
     def _output_events(self) -> None:
         ev = self.ctl.output_events

@@ -269,15 +269,17 @@ def test_a_long_goal_does_not_stall_the_loop(driver, dyn):
 
     worst, handling = loop_stat("period_max_ms"), loop_stat("command_max_ms")
     slow = loop_stat("commands_slow")
+    waits = loop_stat("command_waits")
     print(
         f"50k-point goal (500 parts): longest loop period {worst:.2f} ms, longest command "
-        f"handling {handling:.2f} ms, periods with handling > 5 ms: {slow:.0f}"
+        f"handling {handling:.2f} ms, periods with handling > 5 ms: {slow:.0f}, periods in "
+        f"which it blocked: {waits:.0f}"
     )
     # the defect: the loop waited in recv for the rest of a plan part (27 ms periods) whenever
-    # the node was preempted mid-write. Wall time: a host stall that lands in one period's
-    # command handling (CI: 5.2 ms once) is the machine, a wait on the node recurs over the
-    # 500 parts
-    assert slow <= 2
+    # the node was preempted mid-write. A wait is a voluntary context switch of the loop
+    # thread; the wall time of the handling also holds the host's stalls (4 periods > 5 ms in
+    # one CI run, none of them a wait), so the waits themselves are counted: none allowed
+    assert waits == 0
     assert handling < 50.0
     assert client.process.proc.poll() is None
     assert "missed its deadline" not in client.process.output
