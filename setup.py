@@ -34,6 +34,8 @@ setup(
             "planner = par4_planner.ros.planner_node:main",
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
             "bringup = par4_planner.tools.bringup:main",
+            "record = par4_planner.ros.record:main",
+            "replay = par4_planner.ros.replay:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

@@ -150,3 +150,9 @@ par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt,
     grasp_wait: 0.1                  # a vacuum switch waits this long [s] for a joint state at or
                                      # after its stamp, then extrapolates from the newest one
     max_joint_gap: 0.02              # largest joint_states gap interpolated / extrapolated [s]
+    # source of the belt and the objects: generate (this world's belt, feeder and camera; it
+    # publishes conveyor/state, vision/objects and conveyor_sim/truth, par4_msgs/ObjectTruth:
+    # where each object was put on the belt) | replay (it generates nothing and publishes only
+    # the verdicts: the belt comes from the replayed conveyor/state, the objects from the
+    # replayed conveyor_sim/truth; the arrival, camera and belt_speed parameters do not apply)
+    source: generate

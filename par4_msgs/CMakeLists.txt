@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TimedOutput.msg"
   "msg/OutputSwitch.msg"
   "msg/WorldOutcome.msg"
+  "msg/ObjectTruth.msg"
   "srv/RequestPick.srv"
   "srv/PlanCycle.srv"
   "action/ExecuteTrajectory.action"

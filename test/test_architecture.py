@@ -43,12 +43,14 @@ ALLOWED: dict[str, set[str]] = {
         "par4_driver.ros",
         "par4_planner.motion",
         "par4_planner.conveyor",
+        "par4_planner.bags",  # the record and replay executables over the ROS-free bag code
     },
     "par4_planner.tools": {
         "par4_driver.model",
         "par4_driver.control",
         "par4_planner.motion",
         "par4_planner.ros",
+        "par4_planner.bags",
     },
 }
 SHARED = {"par4_driver.errors", "par4_driver", "par4_planner"}

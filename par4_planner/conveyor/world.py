@@ -53,8 +53,11 @@ __all__ = [
     "JointHistory",
     "ObjectState",
     "Outcome",
+    "ReplayBelt",
     "RequestTracker",
+    "Source",
     "ToolState",
+    "Truth",
     "Verdict",
     "World",
     "WorldConfig",
@@ -72,6 +75,19 @@ class Arrival(str, Enum):
 
     REGULAR = "regular"
     POISSON = "poisson"
+
+
+class Source(str, Enum):
+    """Where the world's belt and objects come from.
+
+    GENERATE: the world runs its own belt and feeder and its camera sees the objects.
+    REPLAY: a recording supplies them: the belt position from ``add_belt_state``
+    (``conveyor/state``), the objects from ``add_truth`` (``conveyor_sim/truth``); the world
+    only judges grasps, places and passes (no arrivals, no camera).
+    """
+
+    GENERATE = "generate"
+    REPLAY = "replay"
 
 
 class Outcome(IntEnum):
@@ -151,6 +167,7 @@ class WorldConfig:
         grasp_wait: how long a vacuum switch waits for the joint state after its stamp [s].
         max_joint_gap: largest gap [s] between joint samples that is interpolated, or from
             the newest sample that is extrapolated.
+        source: generate the belt and the objects, or take them from a replay (``Source``).
     """
 
     seed: int = 1
@@ -186,6 +203,7 @@ class WorldConfig:
     joint_history: float = 2.0
     grasp_wait: float = 0.1
     max_joint_gap: float = 0.02
+    source: Source = Source.GENERATE
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -210,6 +228,11 @@ class WorldConfig:
         except ValueError as err:
             allowed = ", ".join(a.value for a in Arrival)
             raise ConfigError(f"arrival = {self.arrival!r}: must be one of {allowed}") from err
+        try:
+            object.__setattr__(self, "source", Source(self.source))
+        except ValueError as err:
+            allowed = ", ".join(a.value for a in Source)
+            raise ConfigError(f"source = {self.source!r}: must be one of {allowed}") from err
         _positive("arrival_rate", self.arrival_rate)
         if isinstance(self.max_objects, bool) or not isinstance(self.max_objects, int):
             raise ConfigError(f"max_objects = {self.max_objects!r}: must be an integer >= 0")
@@ -396,6 +419,106 @@ class Belt:
         )
 
 
+class ReplayBelt:
+    """Belt travel s(t) [m] from recorded encoder readings (``conveyor/state`` of a replay).
+
+    Between two readings the travel is interpolated linearly; after the newest one it is
+    extrapolated at that reading's speed (a grasp is judged up to ``grasp_wait`` after the last
+    reading), before the first one extrapolated back at the first one's speed. The encoder's
+    wrap (``rollover`` [m], 0 = none) is undone: the travel is continuous. Only the readings of
+    the last ``history`` seconds are kept.
+
+    Args:
+        rollover: the readings wrap modulo this [m] (0 = never).
+        history: how long readings are kept [s].
+    """
+
+    def __init__(self, *, rollover: float = 0.0, history: float = 10.0) -> None:
+        self.rollover = rollover
+        self.history = history
+        self.t: list[float] = []
+        self.s: list[float] = []
+        self.v: list[float] = []
+        self.running: list[bool] = []
+        self.rejected = 0
+
+    @property
+    def known_until(self) -> float:
+        """Stamp [s] of the newest reading (−inf before the first)."""
+        return self.t[-1] if self.t else -math.inf
+
+    def add(self, t: float, position: float, velocity: float, running: bool = True) -> bool:
+        """Record the encoder's reading at t [s]: ``position`` [m] (wrapped), ``velocity`` [m/s].
+
+        Returns False (and keeps nothing) for a reading not newer than the last one, or with
+        non-finite values.
+        """
+        values = (t, position, velocity)
+        if not all(math.isfinite(x) for x in values) or (self.t and t <= self.t[-1]):
+            self.rejected += 1
+            return False
+        travel = self.unwrap(position, t)
+        self.t.append(t)
+        self.s.append(travel)
+        self.v.append(velocity)
+        self.running.append(bool(running))
+        cut = bisect.bisect_left(self.t, t - self.history)
+        if cut > 256:  # prune in chunks
+            del self.t[:cut], self.s[:cut], self.v[:cut], self.running[:cut]
+        return True
+
+    def unwrap(self, position: float, t: float) -> float:
+        """The travel [m] of an encoder ``position`` [m] read at t [s]: the value modulo the
+        rollover nearest the travel interpolated at t (``position`` itself without rollover)."""
+        if self.rollover <= 0.0 or not self.t:
+            return position
+        near = self.position(t)
+        return position + self.rollover * round((near - position) / self.rollover)
+
+    def _segment(self, t: float) -> int:
+        return max(0, bisect.bisect_right(self.t, t) - 1)
+
+    def position(self, t: float) -> float:
+        """Belt travel s(t) [m] (0 before any reading)."""
+        if not self.t:
+            return 0.0
+        i = self._segment(t)
+        if t < self.t[0] or i == len(self.t) - 1:
+            return self.s[i] + self.v[i] * (t - self.t[i])
+        h = self.t[i + 1] - self.t[i]
+        return self.s[i] + (self.s[i + 1] - self.s[i]) * (t - self.t[i]) / h
+
+    def speed(self, t: float) -> float:
+        """Belt speed [m/s] along d at t: that of the reading at or before t (0 before any)."""
+        return self.v[self._segment(t)] if self.t else 0.0
+
+    def reaches(self, travel: float, t0: float, t1: float) -> float | None:
+        """First time in [t0, t1] at which the travel is >= ``travel`` [m], or None; never
+        beyond the newest reading (a pass is judged on recorded motion only)."""
+        t1 = min(t1, self.known_until)
+        if t1 < t0:
+            return None
+        if self.position(t0) >= travel:
+            return t0
+        i = self._segment(t0)
+        while i + 1 < len(self.t) and self.t[i] <= t1:
+            a, b = max(self.t[i], t0), min(self.t[i + 1], t1)
+            sa, sb = self.position(a), self.position(b)
+            if sb >= travel and b >= a:
+                return a if sb == sa else a + (travel - sa) * (b - a) / (sb - sa)
+            i += 1
+        return None
+
+    def encoder(self, t: float) -> EncoderReading:
+        """The reading at t (interpolated travel, wrapped back as the encoder reports it)."""
+        s = self.position(t)
+        if self.rollover > 0.0:
+            s = math.fmod(s, self.rollover)
+            s = s + self.rollover if s < 0.0 else s
+        v = self.speed(t)
+        return EncoderReading(stamp=t, position=s, velocity=v, running=v != 0)
+
+
 @dataclass(frozen=True, slots=True)
 class _Arrival:
     feeder_time: float  # [s] on the feeder clock
@@ -453,8 +576,12 @@ class _Object:
     index: int  # arrival number, from 0
     appear_time: float  # [s]
     appear_travel: float  # belt travel at appearance [m]
+    appear_u: float  # along-belt coordinate u at appearance [m]
     lateral: float  # v [m]
+    z: float  # grasp point height [m]
     yaw: float  # [rad]
+    symmetry: float  # [rad]
+    class_name: str
     true_id: str = ""  # first camera id ("" until seen)
     tracker_id: str = ""  # the camera's current id for it
     state: _State = _State.ON_BELT
@@ -570,12 +697,39 @@ class Verdict:
 
 
 @dataclass(frozen=True, slots=True)
+class Truth:
+    """The truth about one object as it was put on the belt (ObjectTruth).
+
+    Attributes:
+        object_id: the world's id (the first camera id).
+        stamp: when it was put on the belt [s].
+        position: its grasp point at ``stamp`` (x, y, z) [m], ``par4_base``.
+        yaw: [rad] about +z, in (−π, π].
+        class_name: its class.
+        symmetry: the class's rotational symmetry [rad].
+        belt_position: the encoder's position at ``stamp`` [m] (quantised, wrapped).
+        belt_travel: the true belt travel at ``stamp`` [m] (``nan`` when not known).
+    """
+
+    object_id: str
+    stamp: float
+    position: tuple[float, float, float]
+    yaw: float
+    class_name: str
+    symmetry: float
+    belt_position: float
+    belt_travel: float = math.nan
+
+
+@dataclass(frozen=True, slots=True)
 class WorldUpdate:
-    """What one ``World.advance`` produced: frames due, verdicts, and notes to log."""
+    """What one ``World.advance`` produced: frames due, verdicts, notes to log, and the truth
+    about the objects the camera saw for the first time (published with their first frame)."""
 
     frames: tuple[Frame, ...] = ()
     verdicts: tuple[Verdict, ...] = ()
     notes: tuple[str, ...] = ()
+    truths: tuple[Truth, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -731,6 +885,10 @@ class _Stats:
 class World:
     """The conveyor world: belt, arrivals, camera, the robot's tool and the grasp physics.
 
+    With ``config.source`` REPLAY the belt is a ``ReplayBelt`` fed by ``add_belt_state`` and
+    the objects come from ``add_truth``: no arrivals, no camera frames; grasps, places and passes
+    are judged exactly as for generated objects.
+
     Args:
         config: the world.
         kinematics: the robot's model (the DGM turns measured joints into the tool pose).
@@ -741,12 +899,19 @@ class World:
         self.config = config
         self.kin = kinematics
         self.start = start
-        self.belt = Belt(
-            start,
-            config.belt_speed,
-            resolution=config.encoder_resolution,
-            rollover=config.encoder_rollover,
-        )
+        self.replay = config.source is Source.REPLAY
+        self.belt: Belt | ReplayBelt
+        if self.replay:
+            self.belt = ReplayBelt(rollover=config.encoder_rollover)
+        else:
+            self.belt = Belt(
+                start,
+                config.belt_speed,
+                resolution=config.encoder_resolution,
+                rollover=config.encoder_rollover,
+            )
+        self._truths: list[Truth] = []
+        self._ids: set[str] = set()
         arrivals_seed, camera_seed = np.random.SeedSequence(config.seed).spawn(2)
         self._arrivals = _Arrivals(config, np.random.default_rng(arrivals_seed))
         self._camera_rng = np.random.default_rng(camera_seed)
@@ -783,9 +948,74 @@ class World:
     # ---- inputs --------------------------------------------------------------------------------
 
     def set_belt_speed(self, now: float, speed: float) -> None:
-        """Run the belt at ``speed`` [m/s] from ``now`` [s] on (never before the last call)."""
+        """Run the belt at ``speed`` [m/s] from ``now`` [s] on (never before the last call).
+
+        Raises:
+            ConfigError: the world replays a recording (its belt is the recorded one).
+        """
+        if not isinstance(self.belt, Belt):
+            raise ConfigError(
+                "belt_speed cannot be set with source: replay (the belt is the replayed "
+                "conveyor/state)"
+            )
         self._now = max(now, self._now)
         self.belt.set_speed(self._now, speed)
+
+    def add_belt_state(self, t: float, position: float, velocity: float, running: bool) -> bool:
+        """Record a replayed encoder reading at t [s] (``source: replay`` only): ``position``
+        [m] as ``conveyor/state`` reports it, ``velocity`` [m/s]. False if it was refused (not
+        newer than the last one, or non-finite).
+
+        Raises:
+            ConfigError: the world generates its own belt.
+        """
+        if not isinstance(self.belt, ReplayBelt):
+            raise ConfigError("belt states are taken with source: replay only")
+        return self.belt.add(t, position, velocity, running)
+
+    def add_truth(self, truth: Truth) -> str | None:
+        """Put a replayed object on the belt (``source: replay`` only); None when taken, else
+        why it was refused (an id already known, a non-finite value).
+
+        The object is where ``truth`` says at its stamp and moves with the belt travel from
+        then on: its travel at the stamp is ``belt_position`` unwrapped near the replayed belt.
+
+        Raises:
+            ConfigError: the world generates its own objects.
+        """
+        if not isinstance(self.belt, ReplayBelt):
+            raise ConfigError("object truths are taken with source: replay only")
+        if not truth.object_id:
+            return "object_id is empty"
+        if truth.object_id in self._ids:
+            return f"object {truth.object_id!r} is known already"
+        p = np.asarray(truth.position, dtype=float)
+        values = (truth.stamp, truth.yaw, truth.belt_position)
+        if p.shape != (3,) or not np.all(np.isfinite(p)) or not all(map(math.isfinite, values)):
+            return (
+                f"object {truth.object_id!r}: stamp {truth.stamp}, position {p.tolist()}, yaw "
+                f"{truth.yaw}, belt_position {truth.belt_position}: need finite values"
+            )
+        if not (math.isfinite(truth.symmetry) and 0.0 < truth.symmetry <= 2.0 * math.pi + 1e-9):
+            return f"object {truth.object_id!r}: symmetry {truth.symmetry} rad not in (0, 2 pi]"
+        c = self.config
+        obj = _Object(
+            index=self.stats.arrived,
+            appear_time=truth.stamp,
+            appear_travel=self.belt.unwrap(truth.belt_position, truth.stamp),
+            appear_u=float(p @ self._d),
+            lateral=float(p @ self._n) - c.belt_centre,
+            z=float(p[2]),
+            yaw=wrap_angle(truth.yaw),
+            symmetry=truth.symmetry,
+            class_name=truth.class_name,
+            true_id=truth.object_id,
+            tracker_id=truth.object_id,
+        )
+        self._ids.add(truth.object_id)
+        self.stats.arrived += 1
+        self._objects.append(obj)
+        return None
 
     def add_joint_state(self, t: float, q: ArrayLike, qd: ArrayLike | None = None) -> bool:
         """Record the robot's measured joints q [rad] (speeds qd [rad/s] if known) at t [s]."""
@@ -799,12 +1029,12 @@ class World:
     # ---- truth ---------------------------------------------------------------------------------
 
     def _u(self, obj: _Object, t: float) -> float:
-        return self.config.appear_at + self.belt.position(t) - obj.appear_travel
+        return obj.appear_u + self.belt.position(t) - obj.appear_travel
 
     def _belt_point(self, obj: _Object, t: float) -> F64:
         c = self.config
         p = self._u(obj, t) * self._d + (c.belt_centre + obj.lateral) * self._n
-        p[2] = c.grasp_height
+        p[2] = obj.z
         return p
 
     def _on_belt(self, obj: _Object, t: float) -> bool:
@@ -857,7 +1087,8 @@ class World:
         if now < self._now:
             raise ValueError(f"advance({now}): time went back from {self._now}")
         self._now = now
-        self._spawn_until(now)
+        if not self.replay:
+            self._spawn_until(now)
         verdicts: list[Verdict] = []
         notes: list[str] = []
         while self._pending:
@@ -868,12 +1099,18 @@ class World:
             verdicts += self._passes_until(t)
             verdicts += self._switch(t, on, notes)
         settled = self._pending[0][0] if self._pending else now
+        if self.replay:  # passes are judged on recorded belt motion only
+            verdicts += self._passes_until(min(settled, self.belt.known_until))
+            self._objects = [o for o in self._objects if o.state is not _State.DONE]
+            return WorldUpdate((), tuple(verdicts), tuple(notes))
         verdicts += self._passes_until(settled)
         frames = self._frames_until(min(now - self.config.image_latency, settled))
         self._retire()
-        return WorldUpdate(tuple(frames), tuple(verdicts), tuple(notes))
+        truths, self._truths = tuple(self._truths), []
+        return WorldUpdate(tuple(frames), tuple(verdicts), tuple(notes), truths)
 
     def _spawn_until(self, t: float) -> None:
+        assert isinstance(self.belt, Belt)
         for a in self._arrivals.until(self.belt.feeder_time(t)):
             at = self.belt.time_at_feeder(a.feeder_time, t)
             at = t if at is None else at
@@ -881,8 +1118,12 @@ class World:
                 index=self.stats.arrived,
                 appear_time=at,
                 appear_travel=self.belt.position(at),
+                appear_u=self.config.appear_at,
                 lateral=a.lateral,
+                z=self.config.grasp_height,
                 yaw=a.yaw,
+                symmetry=self.config.symmetry,
+                class_name=self.config.class_name,
             )
             self.stats.arrived += 1
             self._objects.append(obj)
@@ -892,10 +1133,10 @@ class World:
         if t <= self._passes_checked:
             return []
         out = []
-        reach = self.config.world_end - self.config.appear_at
         for obj in self._objects:
             if obj.state is not _State.ON_BELT:
                 continue
+            reach = self.config.world_end - obj.appear_u
             t0 = max(self._passes_checked, obj.appear_time)
             hit = self.belt.reaches(obj.appear_travel + reach, t0, t) if t0 <= t else None
             if hit is None:
@@ -956,7 +1197,9 @@ class World:
             if not obj.tracker_id or u < c.id_change_probability:
                 self._camera_ids += 1
                 obj.tracker_id = f"obj{self._camera_ids}"
-                obj.true_id = obj.true_id or obj.tracker_id
+                if not obj.true_id:
+                    obj.true_id = obj.tracker_id
+                    self._truths.append(self._truth(obj))
             p = self._belt_point(obj, t)
             p[0] += c.position_noise * nx
             p[1] += c.position_noise * ny
@@ -967,7 +1210,23 @@ class World:
         return self._frame(t, dets)
 
     def _frame(self, t: float, dets: list[Detection]) -> Frame:
+        assert isinstance(self.belt, Belt)
         return Frame(t, t + self.config.image_latency, self.belt.encoder_position(t), tuple(dets))
+
+    def _truth(self, obj: _Object) -> Truth:
+        assert isinstance(self.belt, Belt)
+        t = obj.appear_time
+        p = self._belt_point(obj, t)
+        return Truth(
+            object_id=obj.true_id,
+            stamp=t,
+            position=(float(p[0]), float(p[1]), float(p[2])),
+            yaw=obj.yaw,
+            class_name=obj.class_name,
+            symmetry=obj.symmetry,
+            belt_position=self.belt.encoder_position(t),
+            belt_travel=self.belt.position(t),
+        )
 
     # ---- grasp physics -------------------------------------------------------------------------
 
@@ -1028,7 +1287,7 @@ class World:
                 dist = float(np.linalg.norm(tool.position - p))
                 if dist <= c.grasp_near:
                     dv = float(np.linalg.norm(tool.velocity - v_obj))
-                    dyaw = yaw_error(tool.yaw, obj.yaw, c.symmetry)
+                    dyaw = yaw_error(tool.yaw, obj.yaw, obj.symmetry)
                     candidates.append((dist, obj, p, dv, dyaw))
         if not candidates:
             self.stats.empty_grasps += 1
@@ -1062,7 +1321,7 @@ class World:
             wrong.append(
                 f"yaw error {math.degrees(dyaw):.2f} deg > "
                 f"{math.degrees(c.grasp_yaw_tolerance):.2f} deg "
-                f"(modulo {math.degrees(c.symmetry):.0f} deg)"
+                f"(modulo {math.degrees(obj.symmetry):.0f} deg)"
             )
         return [
             Verdict(

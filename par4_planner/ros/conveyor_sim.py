@@ -5,8 +5,12 @@ is ``par4_planner.conveyor.world`` (ROS-free); this node only translates:
 
 - publishes ``conveyor/state`` (par4_msgs/ConveyorState, at ``encoder_rate``), ``vision/objects``
   (par4_msgs/TrackedObjectArray, one per camera frame, published at capture + ``image_latency``
-  and stamped with the capture time; not with ``tracker: request``) and
-  ``conveyor_sim/outcomes`` (par4_msgs/WorldOutcome, the world's verdict per object);
+  and stamped with the capture time; not with ``tracker: request``), ``conveyor_sim/truth``
+  (par4_msgs/ObjectTruth, once per object with its first frame: where it was put on the belt)
+  and ``conveyor_sim/outcomes`` (par4_msgs/WorldOutcome, the world's verdict per object);
+- with ``source: replay`` it generates nothing: it subscribes the (replayed) ``conveyor/state``
+  and ``conveyor_sim/truth`` instead of publishing them, has no camera, and judges the grasps,
+  places and passes of the replayed objects as it judges its own;
 - subscribes ``joint_states`` (the driver's measured joints: the tool pose comes from the robot
   model's DGM) and ``digital_outputs`` (par4_msgs/OutputSwitch: the output ``vacuum_output``
   closes and opens the suction cup at the switch's header stamp);
@@ -43,6 +47,7 @@ from par4_driver.model.kinematics import Kinematics
 from par4_driver.ros.compat import run_node
 from par4_msgs.msg import (
     ConveyorState,
+    ObjectTruth,
     OutputSwitch,
     TrackedObject,
     TrackedObjectArray,
@@ -53,6 +58,8 @@ from par4_planner.conveyor.world import (
     Detection,
     Frame,
     RequestTracker,
+    Source,
+    Truth,
     Verdict,
     World,
     WorldConfig,
@@ -132,16 +139,35 @@ class ConveyorSimNode(Node):
         self.world = World(self.config, self.kin, start=0.0)
         self.requests = RequestTracker(int(self.get_parameter("request_after_frames").value))
 
-        self.pub_state = self.create_publisher(ConveyorState, "conveyor/state", 10)
+        self.replay = self.config.source is Source.REPLAY
         self.pub_outcomes = self.create_publisher(
             WorldOutcome, "conveyor_sim/outcomes", EVENTS_QOS
         )
+        self.pub_state = None
+        self.pub_truth = None
         self.pub_objects = None
         self.client = None
-        if self.tracker == "publish":
-            self.pub_objects = self.create_publisher(TrackedObjectArray, "vision/objects", 10)
+        if self.replay:
+            # best effort matches a reliable or a best-effort player; the truth is transient
+            # local as published (a player that starts first still hands over every object)
+            self.create_subscription(
+                ConveyorState,
+                "conveyor/state",
+                self._on_belt_state,
+                QoSProfile(
+                    depth=100,
+                    reliability=ReliabilityPolicy.BEST_EFFORT,
+                    history=HistoryPolicy.KEEP_LAST,
+                ),
+            )
+            self.create_subscription(ObjectTruth, "conveyor_sim/truth", self._on_truth, EVENTS_QOS)
         else:
-            self.client = self.create_client(RequestPick, "request_pick")
+            self.pub_state = self.create_publisher(ConveyorState, "conveyor/state", 10)
+            self.pub_truth = self.create_publisher(ObjectTruth, "conveyor_sim/truth", EVENTS_QOS)
+            if self.tracker == "publish":
+                self.pub_objects = self.create_publisher(TrackedObjectArray, "vision/objects", 10)
+            else:
+                self.client = self.create_client(RequestPick, "request_pick")
         # best effort matches the driver's reliable publisher and never slows it down; a lost
         # sample is interpolated over (the history keeps every one that arrives). Depth 500:
         # sensor-data QoS keeps 5, and a world whose executor lagged 20 ms (a loaded machine)
@@ -158,7 +184,8 @@ class ConveyorSimNode(Node):
         )
         self.create_subscription(OutputSwitch, "digital_outputs", self._on_output, RELIABLE)
         self.create_timer(1.0 / rates["update_rate"], self._tick)
-        self.create_timer(1.0 / rates["encoder_rate"], self._publish_state)
+        if not self.replay:
+            self.create_timer(1.0 / rates["encoder_rate"], self._publish_state)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         c = self.config
@@ -167,6 +194,11 @@ class ConveyorSimNode(Node):
             f"camera {c.camera_rate} Hz latency {c.image_latency * 1e3:.0f} ms, seed {c.seed}, "
             f"tracker {self.tracker}"
         )
+        if self.replay:
+            summary = (
+                "source replay: belt from conveyor/state, objects from conveyor_sim/truth, "
+                f"place station {list(c.place_position)} m"
+            )
         self.get_logger().info(f"conveyor world: {summary}")
         print(f"conveyor_sim ready: {summary}", flush=True)
 
@@ -192,6 +224,11 @@ class ConveyorSimNode(Node):
                 return SetParametersResult(
                     successful=False,
                     reason=f"{p.name} is read at start-up; only belt_speed changes at run time",
+                )
+            if self.replay:
+                return SetParametersResult(
+                    successful=False,
+                    reason="belt_speed: with source: replay the belt is the replayed one",
                 )
             try:
                 speed = _number("belt_speed", p.value)
@@ -236,6 +273,29 @@ class ConveyorSimNode(Node):
                 throttle_duration_sec=1.0,
             )
 
+    def _on_belt_state(self, msg: ConveyorState) -> None:
+        t = self._world_time(msg.header.stamp)
+        if not self.world.add_belt_state(t, msg.position, msg.velocity, msg.running):
+            self.get_logger().warning(
+                f"conveyor/state at {t:.4f} s dropped (not newer than the last, or non-finite)",
+                throttle_duration_sec=1.0,
+            )
+
+    def _on_truth(self, msg: ObjectTruth) -> None:
+        truth = Truth(
+            object_id=msg.object_id,
+            stamp=self._world_time(msg.header.stamp),
+            position=(msg.position.x, msg.position.y, msg.position.z),
+            yaw=msg.yaw,
+            class_name=msg.class_name,
+            symmetry=msg.symmetry,
+            belt_position=msg.belt_position,
+            belt_travel=msg.belt_travel,
+        )
+        refused = self.world.add_truth(truth)
+        if refused is not None:
+            self.get_logger().warning(f"conveyor_sim/truth refused: {refused}")
+
     def _on_output(self, msg: OutputSwitch) -> None:
         if msg.name == self.vacuum_output:
             self.world.vacuum(self._world_time(msg.header.stamp), bool(msg.value))
@@ -243,6 +303,7 @@ class ConveyorSimNode(Node):
     # ---- outputs -------------------------------------------------------------------------------
 
     def _publish_state(self) -> None:
+        assert self.pub_state is not None
         t = self._now()
         r = self.world.belt.encoder(t)
         msg = ConveyorState(position=r.position, velocity=r.velocity, running=r.running)
@@ -252,6 +313,9 @@ class ConveyorSimNode(Node):
 
     def _tick(self) -> None:
         update = self.world.advance(self._now())
+        for truth in update.truths:
+            assert self.pub_truth is not None
+            self.pub_truth.publish(self._truth_msg(truth))
         for frame in update.frames:
             if self.pub_objects is not None:
                 self.pub_objects.publish(self._frame_msg(frame))
@@ -280,6 +344,19 @@ class ConveyorSimNode(Node):
         msg = TrackedObjectArray()
         msg.header.stamp, msg.header.frame_id = self._stamp(frame.capture_time), self.frame
         msg.objects = [self._detection_msg(d, frame) for d in frame.detections]
+        return msg
+
+    def _truth_msg(self, truth: Truth) -> ObjectTruth:
+        msg = ObjectTruth(
+            object_id=truth.object_id,
+            class_name=truth.class_name,
+            position=_point(truth.position),
+            yaw=truth.yaw,
+            symmetry=truth.symmetry,
+            belt_position=truth.belt_position,
+            belt_travel=truth.belt_travel,
+        )
+        msg.header.stamp, msg.header.frame_id = self._stamp(truth.stamp), self.frame
         return msg
 
     def _outcome_msg(self, v: Verdict) -> WorldOutcome:
