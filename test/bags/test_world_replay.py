@@ -174,5 +174,6 @@ def test_replay_mode_refuses_what_it_cannot_take(kin: Kinematics) -> None:
         WorldConfig(source="recorded")  # type: ignore[arg-type]
     # no arrivals, no frames: only what was put on the belt
     up = rep.advance(2.0)
-    assert up.frames == () and up.truths == ()
+    assert up.frames == ()
+    assert up.truths == ()
     assert rep.object_ids() == ["a"]

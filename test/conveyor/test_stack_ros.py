@@ -8,31 +8,12 @@ import time
 
 import numpy as np
 import pytest
-import yaml
-from rosutil import REPO, set_parameter, wait_until
+from rosutil import set_parameter, wait_until
+from stackutil import FINAL, ledger, stack_params
 
 from par4_msgs.msg import PickEvent, WorldOutcome
 from par4_msgs.srv import RequestPick
 from par4_planner.ros.qos import EVENTS_QOS
-
-FINAL = {"picked", "missed", "rejected", "aborted"}
-
-
-def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
-    data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
-    d = data["par4_driver"]["ros__parameters"]
-    d["auto_start"] = True
-    d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)
-    d["max_overruns_per_s"] = 1000
-    d["hardware"]["fidelity"] = fidelity
-    # the world judges a grasp from the joint states around it: on this loaded machine the
-    # 250 Hz stream arrives with gaps beyond the default 20 ms (the grasp is then not judged)
-    w = data["par4_conveyor_sim"]["ros__parameters"]
-    w.update({"max_joint_gap": 0.05, "grasp_wait": 0.5})
-    w.update(sim)
-    out = tmp_path / "nodes.yaml"
-    out.write_text(yaml.safe_dump(data))
-    return str(out)
 
 
 def set_param(node, target: str, name: str, value: float) -> None:
@@ -92,9 +73,8 @@ def test_the_stack_picks_the_belt_and_the_ledger_agrees_with_the_world(stack) ->
     _, events, outcomes, planner, _ = stack("ideal", arrival_rate=120.0, max_objects=n_objects)
     wait_until(lambda: len(outcomes) >= n_objects, 60, f"the world's verdict on {n_objects}")
     time.sleep(0.5)
-    world = {o.object_id: o.outcome_name for o in outcomes}
-    final = {e.object_id: e.outcome_name for e in events if e.outcome_name in FINAL}
-    seen = {e.object_id for e in events if e.outcome_name == "detected"}
+    book = ledger(events, outcomes)
+    world, final, seen = book.world, book.final, book.seen
     placed = [o for o in outcomes if o.outcome_name == "placed"]
     err = np.array([o.interception_error for o in placed])
     for oid, verdict in sorted(world.items()):
@@ -116,12 +96,9 @@ def test_the_stack_picks_the_belt_and_the_ledger_agrees_with_the_world(stack) ->
     assert seen == set(final), seen ^ set(final)
     assert len(seen) == n_objects
     # the planner's claims agree with the world's verdict per object
-    for oid, verdict in world.items():
-        if verdict == "placed":
-            assert final.get(oid) == "picked", (oid, final.get(oid))
+    assert book.disagree == [], [(oid, final.get(oid)) for oid in book.disagree]
     # the planner's claims the world contradicts (a grasp the planner cannot see fail)
-    wrong = [oid for oid, f in final.items() if f == "picked" and world.get(oid) != "placed"]
-    assert len(wrong) <= 1, wrong
+    assert len(book.wrong) <= 1, book.wrong
     # 30 objects: 29 is 96.7 %; the 99 % (and 150 ppm) is measured by
     # bench/bench_conveyor.py over longer runs, with the rate sweep
     assert len(placed) >= n_objects - 1, collections.Counter(world.values())

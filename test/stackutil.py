@@ -1,0 +1,73 @@
+"""What the stack tests share: the params file of a test stack and the planner's ledger checked
+against the world's verdicts (test/conveyor/test_stack_ros.py, test/bags)."""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import yaml
+from rosutil import REPO
+
+FINAL = {"picked", "missed", "rejected", "aborted"}
+
+
+def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
+    """config/nodes.yaml for a test stack: the driver started and tolerant of this loaded
+    machine's stalls, the mock at ``fidelity``, the world with ``sim`` on top."""
+    data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    d = data["par4_driver"]["ros__parameters"]
+    d["auto_start"] = True
+    d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)
+    d["max_overruns_per_s"] = 1000
+    d["hardware"]["fidelity"] = fidelity
+    # the world judges a grasp from the joint states around it: on this loaded machine the
+    # 250 Hz stream arrives with gaps beyond the default 20 ms (the grasp is then not judged)
+    w = data["par4_conveyor_sim"]["ros__parameters"]
+    w.update({"max_joint_gap": 0.05, "grasp_wait": 0.5})
+    w.update(sim)
+    out = tmp_path / "nodes.yaml"
+    out.write_text(yaml.safe_dump(data))
+    return str(out)
+
+
+@dataclass(frozen=True)
+class Ledger:
+    """The world's verdict and the planner's final outcome per object.
+
+    Attributes:
+        world: object id → the world's last verdict name (placed, dropped, passed ...).
+        final: object id → the planner's final outcome name (picked, missed ...).
+        seen: the ids the planner reported detected.
+        disagree: placed by the world but not picked by the planner's account.
+        wrong: picked by the planner's account but not placed by the world.
+    """
+
+    world: dict[str, str]
+    final: dict[str, str]
+    seen: set[str]
+    disagree: list[str]
+    wrong: list[str]
+
+    @property
+    def placed(self) -> int:
+        """Objects the world says were placed."""
+        return sum(v == "placed" for v in self.world.values())
+
+    def summary(self) -> str:
+        """Counts of both sides, one line."""
+        return (
+            f"world: {collections.Counter(self.world.values())}; planner: "
+            f"{collections.Counter(self.final.values())}"
+        )
+
+
+def ledger(events: Sequence, outcomes: Sequence) -> Ledger:
+    """Compare the planner's ``pick_events`` with the world's ``conveyor_sim/outcomes``."""
+    world = {o.object_id: o.outcome_name for o in outcomes}
+    final = {e.object_id: e.outcome_name for e in events if e.outcome_name in FINAL}
+    seen = {e.object_id for e in events if e.outcome_name == "detected"}
+    disagree = sorted(o for o, v in world.items() if v == "placed" and final.get(o) != "picked")
+    wrong = sorted(o for o, f in final.items() if f == "picked" and world.get(o) != "placed")
+    return Ledger(world, final, seen, disagree, wrong)
