@@ -17,7 +17,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-__all__ = ["StopFlag", "qos_from_rclpy", "rclpy_profile", "rclpy_type"]
+__all__ = ["StopFlag", "qos_from_rclpy", "rclpy_profile", "rclpy_type", "split_ros_args"]
 
 
 class StopFlag:
@@ -40,6 +40,16 @@ class StopFlag:
 
     def __bool__(self) -> bool:
         return self.event.is_set()
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(the tool's own arguments, the argv for ``rclpy.init``): everything from ``--ros-args``
+    on is ROS's. Not ``rclpy.utilities.remove_ros_args``: it also takes any ``a:=b`` for a
+    (deprecated) ROS remap rule, which is the syntax of ``replay --remap``."""
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[1:i], [argv[0], *argv[i:]]
+    return argv[1:], argv[:1]
 
 
 def _time(d: object) -> QosTime:

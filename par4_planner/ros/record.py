@@ -26,7 +26,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from par4_planner.bags.errors import BagError
 from par4_planner.bags.recorder import (
@@ -35,7 +34,7 @@ from par4_planner.bags.recorder import (
     Storage,
     normalise_topic,
 )
-from par4_planner.ros.bagutil import StopFlag, qos_from_rclpy, rclpy_type
+from par4_planner.ros.bagutil import StopFlag, qos_from_rclpy, rclpy_type, split_ros_args
 
 __all__ = ["RecordNode", "main", "parse_args"]
 
@@ -134,7 +133,8 @@ class RecordNode(Node):
 def main(args: list[str] | None = None) -> None:
     """Entry point of the ``record`` executable."""
     argv = sys.argv if args is None else args
-    opts = parse_args(remove_ros_args(argv)[1:])
+    own, ros_argv = split_ros_args(argv)
+    opts = parse_args(own)
     recorder = BagRecorder(opts.output, Storage(opts.storage))
     try:
         recorder.open()
@@ -142,7 +142,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"record: {err}", file=sys.stderr, flush=True)
         raise SystemExit(2) from err
     stop = StopFlag()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     started = time.monotonic()
     try:

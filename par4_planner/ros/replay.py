@@ -33,7 +33,6 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from par4_planner.bags.errors import BagError
@@ -41,7 +40,7 @@ from par4_planner.bags.playback import Playback, PlayOptions, belt_span, stamp_d
 from par4_planner.bags.reader import BagContents, read_bag
 from par4_planner.bags.recorder import normalise_topic
 from par4_planner.bags.rewrite import rewrite_cdr
-from par4_planner.ros.bagutil import StopFlag, rclpy_profile, rclpy_type
+from par4_planner.ros.bagutil import StopFlag, rclpy_profile, rclpy_type, split_ros_args
 
 __all__ = ["DEFAULT_REPLAY_TOPICS", "main", "parse_args"]
 
@@ -105,7 +104,8 @@ def _playable(bag: BagContents, wanted: list[str]) -> dict[str, tuple[str, type]
 def main(args: list[str] | None = None) -> None:
     """Entry point of the ``replay`` executable."""
     argv = sys.argv if args is None else args
-    opts = parse_args(remove_ros_args(argv)[1:])
+    own, ros_argv = split_ros_args(argv)
+    opts = parse_args(own)
     try:
         bag = read_bag(opts.bag, opts.topics)
     except BagError as err:
@@ -128,7 +128,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"replay: {name}: {n} header stamps go back in time: played in log-time order")
 
     stop = StopFlag()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Node("par4_replay")
     published, skipped = 0, 0
     started = time.monotonic()
@@ -141,21 +141,20 @@ def main(args: list[str] | None = None) -> None:
         }
         clock = node.create_publisher(Clock, "/clock", 10) if opts.clock else None
         counts = {name: 0 for name in topics}
-        play = Playback(
-            messages,
-            opts.options,
-            node.get_clock().now().nanoseconds,
-            belt_span(bag.typestore, messages, msgtypes),
-        )
+        belt = belt_span(bag.typestore, messages, msgtypes)
+        span = PlayOptions(start_offset=opts.options.start_offset)
+        first = Playback(messages, span, 0)
         print(
-            f"replay ready: {len(play.messages)} messages on {', '.join(topics)} "
-            f"({play.span:.1f} s of {opts.bag}, rate {opts.options.rate}"
+            f"replay ready: {len(first.messages)} messages on {', '.join(topics)} "
+            f"({first.span:.1f} s of {opts.bag}, rate {opts.options.rate}"
             f"{', loop' if opts.options.loop else ''})",
             flush=True,
         )
         deadline = time.monotonic() + opts.delay
         while not stop and time.monotonic() < deadline:
             time.sleep(0.02)
+        # stamps are shifted to the start of play, after the delay
+        play = Playback(messages, opts.options, node.get_clock().now().nanoseconds, belt)
         start = last_progress = time.monotonic()
         loop = 0
 

@@ -1,0 +1,62 @@
+"""The key one: the bundled bag replayed into driver (ideal mock) + state + planner + the world
+in replay mode. The world judges the replayed objects as its own; the planner's ledger must
+agree with it per object, and nearly every object must be placed."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from bagtest import BUNDLED, wait_exit
+from rosutil import wait_until
+from stackutil import ledger, stack_params
+
+from par4_msgs.msg import PickEvent, WorldOutcome
+from par4_planner.bags.reader import read_bag
+from par4_planner.ros.qos import EVENTS_QOS
+
+
+@pytest.mark.ros
+def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
+    ros_process, ros_node, spin, tmp_path
+) -> None:
+    bag = read_bag(BUNDLED, ["/conveyor_sim/truth"])
+    assert bag.problems == []
+    ids = {
+        bag.typestore.deserialize_cdr(m.data, "par4_msgs/msg/ObjectTruth").object_id
+        for m in bag.messages
+    }
+    assert len(ids) == 150
+    # joint states of a loaded machine (2 cores shared with other runs) arrive with gaps of up
+    # to 100 ms: judged across them (Hermite, with the velocities) rather than not at all
+    pf = stack_params(
+        tmp_path, "ideal", {"source": "replay", "max_joint_gap": 0.1, "grasp_wait": 1.0}
+    )
+    ros_process("driver", params_file=pf, ready=r"active: control loop running")
+    ros_process("state", params_file=pf, ready=r"state node ready")
+    ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
+    ros_process("conveyor_sim", params_file=pf, ready=r"conveyor_sim ready: source replay")
+    node = ros_node("replay_stack_test")
+    events: list[PickEvent] = []
+    outcomes: list[WorldOutcome] = []
+    node.create_subscription(PickEvent, "pick_events", events.append, EVENTS_QOS)
+    node.create_subscription(WorldOutcome, "conveyor_sim/outcomes", outcomes.append, EVENTS_QOS)
+    with spin(node):
+        replay = ros_process("replay", args=[str(BUNDLED), "--delay", "3"], ready=r"replay ready")
+        assert wait_exit(replay, 120) == 0, replay.output
+        assert "replay done: 8857 messages" in replay.output
+        # the last objects pass the world's end 3 s after their arrival: in the bag already
+        wait_until(lambda: len({o.object_id for o in outcomes}) >= len(ids) - 1, 15, "verdicts")
+        time.sleep(1.0)
+    book = ledger(events, outcomes)
+    print(book.summary())
+    for oid, verdict in sorted(book.world.items()):
+        if verdict != "placed":
+            why = [e.reason for e in events if e.object_id == oid and e.reason]
+            print(f"{oid}: world {verdict}, planner {book.final.get(oid)}: {why}")
+    assert set(book.world) <= ids, set(book.world) - ids
+    assert book.placed >= 0.99 * len(ids), book.summary()
+    # the ledger balances, and agrees with the world per object
+    assert book.seen == set(book.final), book.seen ^ set(book.final)
+    assert book.disagree == [], [(o, book.final.get(o)) for o in book.disagree]
+    assert len(book.wrong) <= 1, book.wrong
