@@ -3,9 +3,9 @@
 The messages are played in log-time order (the time the recorder received them): message i is
 due ``(t_i − t_0) / rate`` after the start of play, t_0 the first log time at or after the bag's
 start + ``start_offset``. A loop plays the same messages again one ``period`` later in bag time
-(the played span plus one median message interval), with every stamp shifted by the periods
-before it, the object ids suffixed ``~<loop>`` and belt positions moved on by the belt travel of
-the loops before (``Rewrite``), so stamps keep increasing and ids never collide.
+(the played span plus the median interval of its densest topic), with every stamp shifted by
+the periods before it, the object ids suffixed ``~<loop>`` and belt positions moved on by the
+belt travel of the loops before (``Rewrite``), so stamps keep increasing and ids never collide.
 
 Stamps: by default (a stack on the wall clock) every stamp is shifted so that t_0 maps to the
 start of play (``now_ns``); the relative timing of the messages is kept as recorded, so with a
@@ -105,6 +105,18 @@ def stamp_disorder(
     return out
 
 
+def _median_interval(messages: Sequence[BagMessage]) -> int:
+    """The median log-time interval [ns] of the topic with the most messages (0 if none)."""
+    by_topic: dict[str, list[int]] = {}
+    for m in messages:
+        by_topic.setdefault(m.topic, []).append(m.log_time)
+    if not by_topic:
+        return 0
+    times = max(by_topic.values(), key=len)
+    gaps = [b - a for a, b in itertools.pairwise(times)]
+    return int(statistics.median(gaps)) if gaps else 0
+
+
 class Playback:
     """The schedule of a replay.
 
@@ -130,8 +142,7 @@ class Playback:
             self.messages = []
         self.t0 = self.messages[0].log_time if self.messages else 0
         span = self.messages[-1].log_time - self.t0 if self.messages else 0
-        gaps = [b.log_time - a.log_time for a, b in itertools.pairwise(self.messages)]
-        gap = max(int(statistics.median(gaps)) if gaps else 0, 1_000_000)
+        gap = max(_median_interval(self.messages), 1_000_000)
         self.period_ns = span + gap
         travel, speed = belt
         self.loop_travel = travel + speed * gap * 1e-9

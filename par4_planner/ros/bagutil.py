@@ -75,11 +75,19 @@ def qos_from_rclpy(profile: QoSProfile) -> Qos:
     )
 
 
-def rclpy_profile(offered: list[Qos], default_depth: int = 100) -> QoSProfile:
+#: topics whose publishers are transient local in the stack (``EVENTS_QOS``): played so when a
+#: bag has no QoS for them (their subscribers are transient local and would not match)
+LATCHED_TOPICS = ("/pick_events", "/conveyor_sim/outcomes", "/conveyor_sim/truth")
+
+
+def rclpy_profile(offered: list[Qos], topic: str = "", default_depth: int = 100) -> QoSProfile:
     """A publisher profile offering what the recorded publishers offered (the first profile's
-    reliability and durability; depth at least ``default_depth``); reliable and volatile when
-    nothing was recorded (a bag from a recorder that stores no QoS)."""
+    reliability and durability; depth at least ``default_depth``). When nothing was recorded
+    (a bag from a recorder that stores no QoS): reliable, and transient local for the
+    ``LATCHED_TOPICS`` (depth 10 000), volatile for the others."""
     reliability, durability, depth = ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 0
+    if not offered and topic in LATCHED_TOPICS:
+        durability, depth = DurabilityPolicy.TRANSIENT_LOCAL, 10000
     if offered:
         q = offered[0]
         if q.reliability is QosReliability.BEST_EFFORT:

@@ -135,7 +135,9 @@ def main(args: list[str] | None = None) -> None:
     try:
         pubs = {
             name: node.create_publisher(
-                cls, opts.remaps.get(name, name), rclpy_profile(list(bag.topics[name].offered_qos))
+                cls,
+                opts.remaps.get(name, name),
+                rclpy_profile(list(bag.topics[name].offered_qos), name),
             )
             for name, (_, cls) in topics.items()
         }
