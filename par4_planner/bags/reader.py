@@ -21,7 +21,7 @@ from collections.abc import Collection
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader, ReaderError
@@ -201,7 +201,7 @@ def _bag_typestore(out: BagContents) -> Typestore:
             continue
         try:
             if topic.idl:
-                types: dict = {}
+                types: dict[str, Any] = {}
                 sep = "=" * 80 + "\n"
                 for part in topic.msgdef.split(sep)[1:] or [topic.msgdef]:
                     types.update(get_types_from_idl(part.split("\n", 1)[-1]))

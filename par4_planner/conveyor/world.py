@@ -1099,7 +1099,7 @@ class World:
             verdicts += self._passes_until(t)
             verdicts += self._switch(t, on, notes)
         settled = self._pending[0][0] if self._pending else now
-        if self.replay:  # passes are judged on recorded belt motion only
+        if isinstance(self.belt, ReplayBelt):  # passes are judged on recorded motion only
             verdicts += self._passes_until(min(settled, self.belt.known_until))
             self._objects = [o for o in self._objects if o.state is not _State.DONE]
             return WorldUpdate((), tuple(verdicts), tuple(notes))
