@@ -1,7 +1,7 @@
 """The ``replay`` executable: plays a recorded bag's tracker and conveyor topics into the stack.
 
 ``ros2 run par4_driver replay BAG [--topics T ...] [--rate R] [--start-offset S] [--loop]
-[--remap FROM:=TO ...] [--clock] [--delay S]``
+[--remap FROM:=TO ...] [--clock] [--delay S] [--wait-for-subscribers]``
 
 Plays ``vision/objects``, ``conveyor/state`` and ``conveyor_sim/truth`` by default, with the
 recorded timing (log-time order, scaled by ``--rate``), from ``--start-offset`` seconds into
@@ -12,7 +12,7 @@ stack on sim time (``use_sim_time``). ``--loop`` plays it again and again with i
 stamps, object ids suffixed ``~<loop>`` and the belt running on (see
 ``par4_planner.bags.playback``). The publishers offer the recorded QoS (transient local for the
 truth). ``--delay`` (1 s) waits for discovery after creating the publishers, before the first
-message.
+message; ``--wait-for-subscribers`` then waits until every played topic has a subscriber.
 
 A bag from elsewhere: its own type definitions are used; topics not chosen are listed and
 ignored, a type the running ROS does not have (or defines differently) is listed and skipped,
@@ -61,6 +61,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     p.add_argument("--clock", action="store_true", help="publish the recorded time on /clock")
     p.add_argument("--delay", type=float, default=1.0, help="wait before the first message [s]")
+    p.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="after the delay, wait until every played topic has a subscriber",
+    )
     args = p.parse_args(argv)
     try:
         args.options = PlayOptions(args.rate, args.start_offset, args.loop, args.clock)
@@ -154,6 +159,15 @@ def main(args: list[str] | None = None) -> None:
         )
         deadline = time.monotonic() + opts.delay
         while not stop and time.monotonic() < deadline:
+            time.sleep(0.02)
+        said = 0.0
+        while opts.wait_for_subscribers and not stop:
+            alone = [t for t, pub in pubs.items() if pub.get_subscription_count() == 0]
+            if not alone:
+                break
+            if time.monotonic() - said >= 2.0:
+                said = time.monotonic()
+                print(f"replay: waiting for subscribers of {', '.join(alone)}", flush=True)
             time.sleep(0.02)
         # stamps are shifted to the start of play, after the delay
         play = Playback(messages, opts.options, node.get_clock().now().nanoseconds, belt)

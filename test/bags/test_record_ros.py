@@ -132,10 +132,20 @@ def test_a_recorded_world_reads_back_whole_with_an_independent_mcap_reader(
 
 
 @pytest.mark.ros
-def test_a_sqlite3_bag_replays(world, ros_process, ros_node, spin, tmp_path) -> None:
+def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
+    ros_process, ros_node, spin, tmp_path
+) -> None:
     bag = tmp_path / "bag3"
     topics = ["vision/objects", "conveyor/state", "conveyor_sim/truth"]
-    proc = record(ros_process, bag, "sqlite3", topics)
+    proc = ros_process(
+        "record",
+        args=["-o", str(bag), "--storage", "sqlite3", "--topics", *topics],
+        ready=r"record ready: recording 0 of 3 topics .* waiting for /vision/objects",
+    )
+    pf = stack_params(tmp_path, "ideal", {"arrival_rate": 240.0})
+    ros_process("conveyor_sim", params_file=pf, ready=r"conveyor_sim ready")
+    for topic in topics:  # found by the periodic discovery
+        proc.wait_for_output(rf"record: subscribed /{topic} ", 10)
     time.sleep(3.0)
     assert stop(proc, signal.SIGINT)[0] == 0, proc.output
     assert metadata(bag)["storage_identifier"] == "sqlite3"

@@ -21,7 +21,7 @@ from bagtest import (
     wait_exit,
     write_bag,
 )
-from rosbags.typesys import get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosutil import wait_until
 
 from par4_msgs.msg import ConveyorState, ObjectTruth, TrackedObjectArray
@@ -32,6 +32,7 @@ from par4_planner.bags.typestore import par4_typestore
 from par4_planner.ros.qos import EVENTS_QOS
 
 T0 = 1_700_000_000 * 10**9  # recorded time of the synthetic bags [ns]
+TRACKED = "par4_msgs/msg/TrackedObjectArray"
 
 
 def belt_bag(path, seconds: float = 3.0, hz: float = 50.0, **kw):
@@ -56,7 +57,7 @@ def test_rate_2_plays_in_half_the_time_with_the_recorded_stamp_spacing(
     node = ros_node("rate_test")
     heard = listen(node, ConveyorState, "/conveyor/state")
     with spin(node):
-        rep = play(ros_process, bag, "--rate", "2", "--delay", "2")
+        rep = play(ros_process, bag, "--rate", "2", "--delay", "1", "--wait-for-subscribers")
         assert wait_exit(rep, 20) == 0, rep.output
         wait_until(lambda: len(heard) >= 151, 3, "every belt state")
     span = heard.times[-1] - heard.times[0]
@@ -78,6 +79,10 @@ def test_a_bag_from_elsewhere_lists_what_it_does_not_play(
         get_types_from_msg("std_msgs/Header header\nstring blob\n", "acme_msgs/msg/Blob")
     )
     blob = store.types["acme_msgs/msg/Blob"]
+    # an older TrackedObjectArray, elsewhere: the same name, another definition
+    old_store = get_typestore(Stores.ROS2_JAZZY)
+    old_store.register(get_types_from_msg("std_msgs/Header header\nstring[] ids\n", TRACKED))
+    old_frame = old_store.types[TRACKED](header=header(T0), ids=["x"])
     msgs = []
     for k in range(20):
         t = T0 + k * 50_000_000
@@ -88,6 +93,7 @@ def test_a_bag_from_elsewhere_lists_what_it_does_not_play(
             msgs.append(("/conveyor/state", t + 1, belt_state(t - 200_000_000, 0.025 * k)))
         msgs.append(("/tcp_pose_other", t, belt_state(t, 0.0)))
     bag = write_bag(tmp_path / "elsewhere", msgs, store=store)
+    old_bag = write_bag(tmp_path / "old", [("/vision/objects", T0, old_frame)], store=old_store)
     node = ros_node("elsewhere_test")
     heard = listen(node, ConveyorState, "/conveyor/state")
     with spin(node):
@@ -104,6 +110,36 @@ def test_a_bag_from_elsewhere_lists_what_it_does_not_play(
     assert "/conveyor/state: 4 header stamps go back in time: played in log-time order" in out
     assert "replay done: 24 messages" in out
     assert len(heard) == 24
+    rep = play(ros_process, old_bag, "--delay", "0", ready=r"replay( ready|: nothing)")
+    assert wait_exit(rep, 20) == 1, rep.output
+    assert (
+        f"/vision/objects skipped: the bag's definition of {TRACKED} differs from the installed"
+        in rep.output
+    )
+    assert f"replay: nothing to play in {old_bag}" in rep.output
+
+
+@pytest.mark.ros
+def test_with_clock_the_stamps_stay_and_the_recorded_time_goes_out_on_clock(
+    ros_process, ros_node, spin, tmp_path
+) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    bag = belt_bag(tmp_path / "clock", seconds=1.0)
+    node = ros_node("clock_test")
+    heard = listen(node, ConveyorState, "/conveyor/state")
+    clock = listen(node, Clock, "/clock")
+    with spin(node):
+        rep = play(ros_process, bag, "--clock", "--delay", "1", "--wait-for-subscribers")
+        assert wait_exit(rep, 20) == 0, rep.output
+        wait_until(lambda: len(heard) >= 51, 3, "every belt state")
+    stamps = [ns_of(m.header.stamp) for m in heard.messages]
+    assert stamps == [T0 + k * 20_000_000 for k in range(51)]  # as recorded
+    ticks = [ns_of(c.clock) for c in clock.messages]
+    assert len(ticks) >= 80  # 10 ms apart between the messages, and one with each
+    assert all(b >= a for a, b in itertools.pairwise(ticks))
+    assert ticks[0] >= T0
+    assert ticks[-1] == T0 + 1_000_000_000 + 5_000_000  # the last message's log time
 
 
 def mcap_messages_before_the_damage(path) -> int:
@@ -183,7 +219,7 @@ def test_loops_get_new_ids_increasing_stamps_and_a_belt_that_runs_on(
     frames = listen(node, TrackedObjectArray, "/vision/objects")
     truths = listen(node, ObjectTruth, "/conveyor_sim/truth", EVENTS_QOS)
     with spin(node):
-        rep = play(ros_process, bag, "--loop", "--delay", "2")
+        rep = play(ros_process, bag, "--loop", "--delay", "1", "--wait-for-subscribers")
         wait_until(lambda: len(truths) >= 3, 10, "three loops")
         rep.stop()
     assert "replay stopped on SIGINT" in rep.output
@@ -223,7 +259,9 @@ def test_shifted_stamps_keep_detections_consistent_with_the_belt_and_the_truth(
     frames = listen(node, TrackedObjectArray, "/vision/objects")
     truths = listen(node, ObjectTruth, "/conveyor_sim/truth", EVENTS_QOS)
     with spin(node):
-        rep = play(ros_process, BUNDLED, "--start-offset", f"{offset:.3f}", "--delay", "2")
+        rep = play(
+            ros_process, BUNDLED, "--start-offset", f"{offset:.3f}", "--wait-for-subscribers"
+        )
         wait_until(lambda: len(truths) >= 8, 20, "eight objects")
         rep.stop()
     with belts.lock, frames.lock:

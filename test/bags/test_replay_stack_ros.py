@@ -42,7 +42,11 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     node.create_subscription(PickEvent, "pick_events", events.append, EVENTS_QOS)
     node.create_subscription(WorldOutcome, "conveyor_sim/outcomes", outcomes.append, EVENTS_QOS)
     with spin(node):
-        replay = ros_process("replay", args=[str(BUNDLED), "--delay", "3"], ready=r"replay ready")
+        replay = ros_process(
+            "replay",
+            args=[str(BUNDLED), "--delay", "2", "--wait-for-subscribers"],
+            ready=r"replay ready",
+        )
         assert wait_exit(replay, 120) == 0, replay.output
         assert "replay done: 8857 messages" in replay.output
         # the last objects pass the world's end 3 s after their arrival: in the bag already
