@@ -188,3 +188,26 @@ def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
     ]
     assert min(lag) > 0.0, lag
     assert max(lag) < 0.3, lag
+
+
+@pytest.mark.ros
+def test_duration_ends_a_recording_with_nothing_to_record_and_bad_arguments_are_refused(
+    ros_process, tmp_path
+) -> None:
+    bag = tmp_path / "empty"
+    proc = ros_process(
+        "record",
+        args=["-o", str(bag), "--duration", "1.5", "--topics", "no_such/topic"],
+        ready=r"record ready: recording 0 of 1 topics .* waiting for /no_such/topic",
+    )
+    assert wait_exit(proc, 15) == 0, proc.output
+    assert "record stopped after --duration" in proc.output
+    with Reader(bag) as reader:  # a complete, empty bag
+        assert reader.message_count == 0
+    again = ros_process("record", args=["-o", str(bag)])
+    assert wait_exit(again, 15) == 2
+    assert f"record: output {bag} exists already: choose another -o DIR" in again.output
+    bad = ros_process("record", args=["-o", str(tmp_path / "x"), "--storage", "rosbag1"])
+    assert wait_exit(bad, 15) == 2
+    assert "invalid choice: 'rosbag1'" in bad.output
+    assert not (tmp_path / "x").exists()
