@@ -5,8 +5,9 @@
 Subscribes each chosen topic raw (the CDR bytes rclpy receives are written as they are, never
 re-serialised) once it has a publisher: discovery runs every 0.25 s, so a topic that appears
 later is picked up then. The subscription takes the publishers' reliability and durability (a
-transient-local topic such as ``pick_events`` is subscribed transient local, with the
-publisher's depth, so its history reaches the bag), and their QoS profiles are stored in the
+transient-local topic such as ``pick_events`` is subscribed transient local with a depth of
+10 000, that of ``EVENTS_QOS``, so its history reaches the bag; rmw reports no publisher depth),
+and their QoS profiles are stored in the
 metadata. Prints ``record ready`` once the topics there at start-up are subscribed (or after
 1 s), one line per topic subscribed, and a progress line about once per second. SIGINT or
 SIGTERM (or ``--duration``) ends it with a complete bag (summary, index, ``metadata.yaml``).
@@ -113,7 +114,7 @@ class RecordNode(Node):
         reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in profiles)
         latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in profiles)
         qos = QoSProfile(
-            depth=max([1000] + [q.depth for q in profiles if latched]),
+            depth=max([10000 if latched else 1000] + [q.depth for q in profiles]),
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,

@@ -170,6 +170,7 @@ def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
                 "conveyor/state:=replayed/state",
                 "--remap",
                 "conveyor_sim/truth:=replayed/truth",
+                "--wait-for-subscribers",
             ],
             ready=r"replay ready",
         )

@@ -99,7 +99,7 @@ def test_a_bag_from_elsewhere_lists_what_it_does_not_play(
     with spin(node):
         rep = play(
             ros_process, bag, "--topics", "conveyor/state", "acme/blobs", "vision/objects",
-            "--delay", "2",
+            "--wait-for-subscribers",
         )  # fmt: skip
         assert wait_exit(rep, 20) == 0, rep.output
         wait_until(lambda: len(heard) >= 24, 3, "every belt state")
