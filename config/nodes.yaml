@@ -154,5 +154,6 @@ par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt,
     # publishes conveyor/state, vision/objects and conveyor_sim/truth, par4_msgs/ObjectTruth:
     # where each object was put on the belt) | replay (it generates nothing and publishes only
     # the verdicts: the belt comes from the replayed conveyor/state, the objects from the
-    # replayed conveyor_sim/truth; the arrival, camera and belt_speed parameters do not apply)
+    # replayed conveyor_sim/truth; the arrival, camera, tracker and belt_speed parameters do
+    # not apply)
     source: generate
