@@ -7,10 +7,11 @@ re-serialised) once it has a publisher: discovery runs every 0.25 s, so a topic 
 later is picked up then. The subscription takes the publishers' reliability and durability (a
 transient-local topic such as ``pick_events`` is subscribed transient local with a depth of
 10 000, that of ``EVENTS_QOS``, so its history reaches the bag; rmw reports no publisher
-depth), and their QoS profiles are stored in the metadata. Prints ``record ready`` once the topics there at start-up are subscribed (or after
-1 s), one line per topic subscribed, and a progress line about once per second. SIGINT or
-SIGTERM (or ``--duration``) ends it with a complete bag (summary, index, ``metadata.yaml``).
-Exit status 0, 2 for bad arguments (an existing output, an unknown storage).
+depth), and their QoS profiles are stored in the metadata. Prints ``record ready`` once the
+topics there at start-up are subscribed (or after 1 s), one line per topic subscribed, and a
+progress line about once per second. SIGINT or SIGTERM (or ``--duration``) ends it with a
+complete bag (summary, index, ``metadata.yaml``). Exit status 0, 2 for bad arguments (an
+existing output, an unknown storage).
 """
 
 from __future__ import annotations
