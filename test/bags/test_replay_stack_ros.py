@@ -27,11 +27,8 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
         for m in bag.messages
     }
     assert len(ids) == 150
-    # joint states of a loaded machine (2 cores shared with other runs) arrive with gaps of up
-    # to 100 ms: judged across them (Hermite, with the velocities) rather than not at all
-    pf = stack_params(
-        tmp_path, "ideal", {"source": "replay", "max_joint_gap": 0.1, "grasp_wait": 1.0}
-    )
+    # the world of test_stack_ros (joint-state gaps up to 50 ms judged), fed by the replay
+    pf = stack_params(tmp_path, "ideal", {"source": "replay"})
     ros_process("driver", params_file=pf, ready=r"active: control loop running")
     ros_process("state", params_file=pf, ready=r"state node ready")
     ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
