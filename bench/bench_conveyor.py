@@ -44,7 +44,7 @@ from benchlib import report
 from par4_driver.model.config import load_robot_config
 from par4_driver.model.dynamics import Dynamics
 from par4_msgs.msg import PickEvent, WorldOutcome
-from par4_planner.conveyor.intercept import CycleConfig
+from par4_planner.conveyor.intercept import CycleConfig, InterceptionError
 from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, State, Strategy
 from par4_planner.conveyor.tracking import Detection
 from par4_planner.motion.cycle import Law, MoveOptions
@@ -62,7 +62,7 @@ def params(tmp: Path, fidelity: str, planner: dict, sim: dict) -> Path:
     d["hardware"]["fidelity"] = fidelity
     data["par4_planner"]["ros__parameters"].update(planner)
     w = data["par4_conveyor_sim"]["ros__parameters"]
-    w.update({"belt_speed": 0.0, **sim})
+    w.update({**sim, "belt_speed": 0.0})  # started once the nodes are up (start_belt)
     out = tmp / f"nodes_{time.monotonic_ns()}.yaml"
     out.write_text(yaml.safe_dump(data))
     return out
@@ -186,7 +186,80 @@ def run_stack(
     }
 
 
-def clairvoyant(dyn: Dynamics, law: Law, rate: float, arrival: str, seconds: float, seed: int):
+def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
+    """Planning time of one cycle (``CyclePlanner.plan``, interception included), no ROS.
+
+    The same ``n`` random objects (±0.12 m across, random yaw, 0.1 kg payload) planned with each
+    law and time-optimal grid step; wall time beside the process's CPU time for the same plans
+    (the difference is time this VM's host took the CPU away), and the mean cycle duration the
+    grid step costs.
+    """
+    from par4_planner.conveyor.belt import BeltConfig, BeltEstimator
+    from par4_planner.conveyor.intercept import CyclePlanner
+    from par4_planner.conveyor.tracking import Tracker
+
+    robot = dyn.config.with_payload(0.1)
+    dyn = Dynamics(robot)
+    belt = BeltEstimator(BeltConfig())
+    for k in range(30):
+        belt.update(100.0 + 0.01 * k, v * 0.01 * k, v, True)
+    rows = []
+    for law, step in ((Law.TIME_OPTIMAL, 2e-3), (Law.TIME_OPTIMAL, 4e-3), (Law.ADAPTIVE, 2e-3)):
+        opts = MoveOptions(law=law, rise=0.02, corner=0.025, topp_step=step)
+        cp = CyclePlanner(robot, CycleConfig(options=opts), dyn)
+        cp.move_estimate(np.zeros(3))  # the duration table is built once, at start-up
+        rng = np.random.default_rng(seed)
+        wall, cpu, dur, refused = [], [], [], 0
+        for i in range(n + 3):
+            x, y = rng.uniform(-0.72, -0.55), rng.uniform(-0.12, 0.12)
+            det = Detection(f"o{i}", "box", 100.25, (x, y, -0.70), rng.uniform(-3, 3), v * 0.25)
+            track, _ = Tracker(belt).update(det)
+            t_ready = 100.3 + rng.uniform(0.0, 0.3)
+            w0, c0 = time.perf_counter(), time.process_time()
+            try:
+                plan = cp.plan(track, belt, v, t_ready)
+            except InterceptionError:  # counted: an object this cycle cannot reach
+                refused += 1
+                continue
+            if i >= 3:  # the first plans warm caches up
+                wall.append(time.perf_counter() - w0)
+                cpu.append(time.process_time() - c0)
+                dur.append(plan.duration)
+        w, c = np.array(wall) * 1e3, np.array(cpu) * 1e3
+        rows.append(
+            [
+                law.value,
+                f"{step * 1e3:.0f}",
+                len(w),
+                f"{np.percentile(w, 50):.1f}/{np.percentile(w, 99):.1f}/{w.max():.1f}",
+                f"{np.percentile(c, 50):.1f}/{np.percentile(c, 99):.1f}",
+                f"{np.mean(dur) * 1e3:.1f}",
+                refused,
+            ]
+        )
+        print("  ", rows[-1], flush=True)
+    report(
+        "bench_conveyor_planning",
+        [
+            "law",
+            "grid step [mm]",
+            "cycles",
+            "wall p50/p99/max [ms]",
+            "CPU p50/p99 [ms]",
+            "mean cycle [ms]",
+            "refused",
+        ],
+        rows,
+        note=(
+            f"belt {v} m/s; one cycle = approach + dwell + depart + release, pick time solved; "
+            "target planning p99 <= 10 ms; the node runs time_optimal at a 4 mm grid"
+        ),
+    )
+
+
+def clairvoyant(
+    dyn: Dynamics, law: Law, rate: float, arrival: str, seconds: float, seed: int, v: float
+) -> float:
     """Percentage the planner's scheduler picks when it knows every arrival (no ROS)."""
     rng = np.random.default_rng(seed)
     n = max(int(seconds * rate / 60.0), 1)
@@ -195,9 +268,8 @@ def clairvoyant(dyn: Dynamics, law: Law, rate: float, arrival: str, seconds: flo
         t_arr = np.cumsum(rng.exponential(gap, n)) - gap
     else:
         t_arr = np.arange(n) * gap
-    v = 0.5
     cfg = PlannerConfig(
-        cycle=CycleConfig(options=MoveOptions(law=law, rise=0.02, corner=0.025)),
+        cycle=CycleConfig(options=MoveOptions(law=law, rise=0.02, corner=0.025, topp_step=4e-3)),
         strategy=Strategy.LOOKAHEAD,
         lookahead=6,
         send_margin=0.0,
@@ -235,22 +307,36 @@ def main() -> int:
     ap.add_argument("--fidelities", default="servo,ideal")
     ap.add_argument("--arrivals", default="regular,poisson")
     ap.add_argument("--law", default="time_optimal")
+    ap.add_argument("--belt-speed", type=float, default=0.5, help="[m/s]")
     ap.add_argument("--verbose", action="store_true", help="why each unplaced object failed")
+    ap.add_argument(
+        "--planning", type=int, default=0, metavar="N",
+        help="only the planning-time study (N cycles per law, no ROS)",
+    )  # fmt: skip
     args = ap.parse_args()
     dyn = Dynamics(load_robot_config())
+    if args.planning:
+        planning_study(dyn, args.planning, args.belt_speed)
+        return 0
     lis = Listener()
     rows = []
     try:
         for arrival in args.arrivals.split(","):
             for rate in [float(r) for r in args.rates.split(",")]:
-                bound = clairvoyant(dyn, Law(args.law), rate, arrival, args.seconds, seed=1)
+                bound = clairvoyant(
+                    dyn, Law(args.law), rate, arrival, args.seconds, 1, args.belt_speed
+                )
                 for fidelity in args.fidelities.split(","):
                     for strategy in args.strategies.split(","):
                         r = run_stack(
                             lis,
                             fidelity,
                             {"strategy": strategy, "law": args.law},
-                            {"arrival_rate": rate, "arrival": arrival},
+                            {
+                                "arrival_rate": rate,
+                                "arrival": arrival,
+                                "belt_speed": args.belt_speed,
+                            },
                             args.seconds,
                             args.verbose,
                         )
@@ -289,10 +375,11 @@ def main() -> int:
         ],
         rows,
         note=(
-            "0.5 m/s, objects +-0.12 m across, random yaw, place 300 mm from the belt centre "
-            f"line, law {args.law}; anchors: ABB IRB 360 150 cycles/min, Par4 prototype 240 "
-            "Adept cycles/min; targets: >= 99.5 % at 150 ppm evenly spaced (servo), error p99 "
-            "<= 0.5 mm ideal / 1 mm servo, planning p99 <= 10 ms, lookahead >= FIFO"
+            f"{args.belt_speed} m/s, objects +-0.12 m across, random yaw, place 300 mm from the "
+            f"belt centre line, law {args.law}; anchors: ABB IRB 360 150 cycles/min, Par4 "
+            "prototype 240 Adept cycles/min; targets: >= 99.5 % at 150 ppm evenly spaced "
+            "(servo), error p99 <= 0.5 mm ideal / 1 mm servo, planning p99 <= 10 ms, "
+            "lookahead >= FIFO"
         ),
     )
     return 0

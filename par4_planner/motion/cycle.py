@@ -85,6 +85,11 @@ class MoveOptions:
         period: control period of the resolved samples [s].
         check_limits: reject motions beyond joint position/speed/acceleration/torque limits.
         torque_limit: motor torque bound [N·m] (default: the drives' peak rating).
+        topp_step: time-optimal law: grid step in s [m] (``time_optimal_law``'s ds). A
+            coarser grid plans faster and slightly slower motions (the law is checked against
+            the limits exactly between the nodes either way): 4e-3 instead of 2e-3 halves the
+            planning time and lengthens a conveyor cycle by ~0.3 %
+            (``bench/bench_conveyor.py --planning``).
     """
 
     law: Law = Law.TIME_OPTIMAL
@@ -100,6 +105,13 @@ class MoveOptions:
     torque_limit: float | None = None
     cartesian_jerk_max: float | None = None
     path: PathShape | None = None
+    topp_step: float = 2e-3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.topp_step) and 1e-5 <= self.topp_step <= 0.05):
+            raise InvalidMotionRequest(
+                f"topp_step {self.topp_step} m must be in [1e-5, 0.05] (the law's grid step)"
+            )
 
 
 @dataclass(frozen=True)
@@ -330,6 +342,7 @@ def _plan_trajectory(
                 kin=dyn.kin,
                 dyn=dyn,
                 payload=payload,
+                ds=options.topp_step,
             )
         elif law is Law.TORQUE_MINIMAL:
             if options.duration is None:

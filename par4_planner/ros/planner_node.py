@@ -102,6 +102,7 @@ PARAMS = {
     "law": "time_optimal",  # adaptive | time_optimal | torque_minimal | sine_ramp
     "a_max": 150.0,
     "j_max": 1e5,
+    "topp_step": 4e-3,
     "rise": 0.02,
     "corner": 0.025,
     "dwell": 0.03,
@@ -146,6 +147,7 @@ class PlannerNode(Node):
                 corner=float(p["corner"]),
                 a_max=float(p["a_max"]),
                 j_max=float(p["j_max"]),
+                topp_step=float(p["topp_step"]),
             ),
             place=tuple(float(v) for v in p["place"]),
             window=PickWindow(float(p["window_upstream"]), float(p["window_downstream"])),
