@@ -31,6 +31,7 @@ setup(
             "driver = par4_driver.ros.nodes.driver:main",
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
+            "adept_demo = par4_planner.tools.adept_demo:main",
             "planner = par4_planner.ros.planner_node:main",
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
             "bringup = par4_planner.tools.bringup:main",

@@ -182,6 +182,10 @@ def test_the_default_set_with_world_is_the_whole_stack_in_order(
     lines = proc.output.splitlines()
     for name, ready in (("planner", "planner ready"), ("conveyor_sim", "conveyor_sim ready")):
         assert any(s.startswith(f"[{name}]") and ready in s for s in lines), proc.output
+    # the world starts only once the planner has the robot at the place station
+    at_place = next(i for i, s in enumerate(lines) if "picking resumes" in s)
+    sim_start = next(i for i, s in enumerate(lines) if s.startswith("[conveyor_sim]"))
+    assert at_place < sim_start, proc.output
     os.killpg(proc.proc.pid, signal.SIGINT)
     code = wait_exit(proc, 20.0)
     out = proc.output

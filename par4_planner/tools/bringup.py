@@ -67,7 +67,10 @@ class NodeSpec:
 NODES: tuple[NodeSpec, ...] = (
     NodeSpec("driver", r"active: control loop running", ("-p", "auto_start:=true")),
     NodeSpec("state", r"state node ready"),
-    NodeSpec("planner", r"planner ready"),
+    # ready once it has the robot at the place station (it moves it there from wherever the
+    # driver holds it): a world started at "planner ready" fed objects the robot, still on its
+    # way, could not pick yet
+    NodeSpec("planner", r"picking resumes"),
     NodeSpec("conveyor_sim", r"conveyor_sim ready"),
 )
 _BY_NAME = {spec.name: spec for spec in NODES}
@@ -162,6 +165,10 @@ class Bringup:
             except (BrokenPipeError, ValueError):  # nobody reads any more: keep supervising
                 pass
 
+    def echo(self, who: str, text: str, *, error: bool = False) -> None:
+        """Print one line on behalf of ``who`` (a process of the caller's), prefixed alike."""
+        self._write(self._err if error else self._out, who, text)
+
     def say(self, text: str) -> None:
         """Print one line of bringup's own on stdout."""
         self._write(self._out, "bringup", text)
@@ -182,13 +189,24 @@ class Bringup:
 
     # -- the run -----------------------------------------------------------------------------
 
-    def run(self) -> int:
-        """Start, supervise until a signal or a failure, stop; return the exit status."""
+    def start(self) -> str | None:
+        """Start the nodes in order, each ready before the next; return the name of the one
+        that failed (it was reported), or None. The caller stops them (``stop_all``)."""
         t0 = time.monotonic()
         failed = self._start_all()
         if failed is None and not self.stop_requested:
             names = ", ".join(p.name for p in self.procs)
             self.say(f"all ready: {names} ({time.monotonic() - t0:.1f} s); Ctrl-C stops")
+        return failed
+
+    def ended(self) -> NodeProcess | None:
+        """A started node that has ended (it should not have), or None."""
+        return self._ended()
+
+    def run(self) -> int:
+        """Start, supervise until a signal or a failure, stop; return the exit status."""
+        failed = self.start()
+        if failed is None and not self.stop_requested:
             failed = self._supervise()
         if failed is None:
             sig = signal.Signals(self._signals[0]).name

@@ -1,213 +1,374 @@
-"""``make demo``: the stack on mock hardware, running Adept cycles.
+"""``make demo``: the whole stack picking from the built-in conveyor, then a report.
 
-Starts the driver (servo mock) and the state node as separate processes, the way a user does,
-plans the Adept cycle (25 mm up, 305 mm across, 25 mm down and back) with the motion library,
-runs it for ``--duration`` seconds with a progress line, and ends with a summary (cycles per
-minute, round-trip time, following error, peak torque against the drive limit) and a PNG of
-commanded against measured motion.
+Starts, as separate processes the way a user does (``bringup``'s order and readiness lines):
+the driver on the servo mock, the state node, the planner (it moves the robot to the place
+station), a recorder (``record``: the run's rosbag2), and the simulated world
+``conveyor_sim``. The objects come from the bundled bag, replayed into the stack with its
+recorded timing (``replay``; the world judges every grasp against the bag's ground truth), or
+with ``--live`` from the world itself (150 ppm evenly spaced at 0.5 m/s unless told otherwise).
+A progress line shows placed and missed objects (the world's verdict), picks per minute, the
+mean cycle time and the planner's queue. When the objects have all been judged, everything is
+stopped and ``report/`` is written from the recorded bag: ``index.html`` (one self-contained
+page), ``summary.md`` and the PNG plots; the summary is printed.
 
-Usage: ``python -m par4_planner.tools.demo [--duration 10] [--fidelity servo] [--out demo.png]``
+Exit status: 0 when the run completed and the report was written; 1 when a node failed or
+nothing was judged; 2 for a bad option.
+
+Usage: ``demo [--live] [--bag DIR] [--duration S] [--fidelity servo|ideal] [--report DIR]
+[--foxglove]``
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
+from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-from par4_driver.model.config import default_config_path, load_robot_config
-from par4_driver.model.dynamics import Dynamics
-from par4_planner.motion.cycle import Law, MoveOptions, plan_move
-from par4_planner.ros.client import StackClient
-from par4_planner.ros.processes import start_node, stop_node
+from par4_driver.errors import Par4Error
+from par4_driver.model.config import default_config_path
+from par4_planner.ros.processes import (
+    NodeProcess,
+    Readiness,
+    StopTimeouts,
+    describe_exit,
+    installed_executable,
+    ros_command,
+)
+from par4_planner.tools.bringup import Bringup, select_nodes
 
-PICK = np.array([-0.1525, 0.0, -0.65, 0.0])
-PLACE = np.array([0.1525, 0.0, -0.65, 0.0])
+__all__ = ["DemoOptions", "main", "params_file"]
+
+REPO = Path(__file__).resolve().parents[2]
+BUNDLED_BAG = REPO / "data" / "conveyor_150ppm"
+#: an object is judged by the world within this long of its last detection: it is placed,
+#: or it passes the world's end (0.85 + 0.60 m of belt at 0.5 m/s is 2.9 s from the feeder)
+JUDGE_GRACE = 6.0
 
 
-def params_file(directory: Path, fidelity: str, max_period: float | None = None) -> Path:
+@dataclass(frozen=True, slots=True)
+class DemoOptions:
+    """What the demo runs. Times in seconds."""
+
+    live: bool = False  # conveyor_sim generates the objects (else: the bag is replayed)
+    bag: Path = BUNDLED_BAG  # the bag replayed (tracker + conveyor + truth topics)
+    duration: float = 0.0  # seconds of arrivals (0: the whole bag; live: 60)
+    fidelity: str = "servo"  # mock hardware fidelity
+    rate: float = 150.0  # live: arrival rate [objects/min]
+    arrival: str = "regular"  # live: regular | poisson
+    report: Path = REPO / "report"
+    foxglove: bool = False
+    timeout: float = 60.0  # each node's start-up
+
+
+def params_file(directory: Path, opts: DemoOptions) -> Path:
+    """The installed nodes.yaml with the demo's settings: driver auto-started on the chosen
+    mock, the world generating (live) or judging the replayed bag's objects."""
     data = yaml.safe_load(default_config_path("nodes.yaml").read_text())
-    p = data["par4_driver"]["ros__parameters"]
-    p["auto_start"] = True
-    p["hardware"]["fidelity"] = fidelity
-    if max_period is not None:
-        p["max_period"] = max_period
+    d = data["par4_driver"]["ros__parameters"]
+    d["auto_start"] = True
+    d["hardware"]["fidelity"] = opts.fidelity
+    w = data["par4_conveyor_sim"]["ros__parameters"]
+    if opts.live:
+        w["source"] = "generate"
+        w["arrival_rate"] = opts.rate
+        w["arrival"] = opts.arrival
+        w["duration"] = opts.duration or 60.0
+    else:
+        w["source"] = "replay"
     out = directory / "demo_nodes.yaml"
     out.write_text(yaml.safe_dump(data))
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=10.0, help="seconds of cycling")
-    ap.add_argument("--fidelity", default="servo", choices=["ideal", "servo"])
-    ap.add_argument("--law", default="time_optimal", choices=[law.value for law in Law])
-    ap.add_argument("--out", type=Path, default=Path("bench/results/demo.png"))
-    ap.add_argument(
-        "--max-period",
-        type=float,
-        default=None,
-        help="driver watchdog [s] (default: config/nodes.yaml's max_period, 20 ms)",
-    )
-    ap.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
-    args = ap.parse_args(argv)
+class Progress:
+    """The run as the user sees it: pick events, the world's verdicts, the planner's queue."""
 
-    config = load_robot_config()
-    dyn = Dynamics(config)
-    opts = MoveOptions(law=Law(args.law))
-    home = np.r_[dyn.kin.home_pose[:3], 0.0]
-    approach = plan_move(config, home, PICK, opts, dynamics=dyn)
-    go = plan_move(config, PICK, PLACE, opts, dynamics=dyn)
-    back = plan_move(config, PLACE, PICK, opts, dynamics=dyn)
-    print(
-        f"planned the Adept cycle ({args.law}): {go.duration * 1e3:.1f} + "
-        f"{back.duration * 1e3:.1f} ms, planning {go.planning_time * 1e3:.1f} ms per move"
-    )
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
 
-    tmp = Path(tempfile.mkdtemp(prefix="par4_demo_"))
-    pf = params_file(tmp, args.fidelity, args.max_period)
-    procs = []
-    client = None
-    try:
-        procs.append(start_node("driver", pf, "active: control loop running"))
-        procs.append(start_node("state", pf, "state node ready"))
-        client = StackClient("par4_demo", poses=False)
-        client.wait_ready()
-        print(f"driver ({args.fidelity} mock) and state node running")
-        res = client.result(client.send(client.trajectory(approach.samples)))
-        if res.error_code != 0:
-            raise RuntimeError(f"approach failed: {res.error_string}")
-        t_start = time.monotonic()
-        cycles, errors = 0, []
-        failure = ""
-        cycle = concatenate(go.samples, back.samples)
-        # Each round trip is one goal, stamped to start when the previous one ends and sent
-        # while it runs: the driver queues it, so the robot cycles without gaps.
-        start = client.now() + 0.2
-        first_cycle = (start, start + cycle.t[-1])
-        handle = client.send(client.trajectory(cycle, start=start))
-        while True:
-            more = time.monotonic() - t_start < args.duration
-            if more:
-                start += cycle.t[-1]
-                nxt = client.send(client.trajectory(cycle, start=start))
-            r = client.result(handle)
-            if r.error_code != 0:
-                failure = f"cycle {cycles + 1} failed: {r.error_string}"
-                break
-            errors.append(max(r.max_following_error))
-            cycles += 1
-            elapsed = time.monotonic() - t_start
-            sys.stdout.write(
-                f"\rcycle {cycles:4d}  {60 * cycles / elapsed:6.1f} cycles/min  "
-                f"max following error {math.degrees(max(errors, default=0.0)):.3f} deg   "
+        from par4_msgs.msg import PickEvent, WorldOutcome
+        from par4_planner.ros.qos import EVENTS_QOS
+
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node("par4_demo")
+        self.lock = threading.Lock()
+        self.world: dict[str, str] = {}  # object id -> world verdict
+        self.first_judged = math.nan
+        self.final: dict[str, str] = {}  # object id -> planner's final outcome
+        self.seen: set[str] = set()
+        self.cycles: list[float] = []
+        self.queue = "?"
+        self.t0 = time.monotonic()
+        self.node.create_subscription(PickEvent, "pick_events", self._on_event, EVENTS_QOS)
+        self.node.create_subscription(
+            WorldOutcome, "conveyor_sim/outcomes", self._on_outcome, EVENTS_QOS
+        )
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 20)
+        self.ex = SingleThreadedExecutor()  # see StackClient: no multi-threaded spin here
+        self.ex.add_node(self.node)
+        self.thread = threading.Thread(target=self.ex.spin, name="demo_spin", daemon=True)
+        self.thread.start()
+
+    def _on_event(self, msg) -> None:
+        with self.lock:
+            self.seen.add(msg.object_id)
+            if msg.outcome_name in ("picked", "missed", "rejected", "aborted"):
+                self.final[msg.object_id] = msg.outcome_name
+                if msg.outcome_name == "picked" and math.isfinite(msg.cycle_time):
+                    self.cycles.append(msg.cycle_time)
+
+    def _on_outcome(self, msg) -> None:
+        with self.lock:
+            if not self.world:
+                self.first_judged = time.monotonic()
+            self.world[msg.object_id] = msg.outcome_name
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name.startswith("par4_planner"):
+                values = {kv.key: kv.value for kv in st.values}
+                with self.lock:
+                    self.queue = values.get("queue_length", self.queue)
+
+    def line(self) -> str:
+        with self.lock:
+            counts = Counter(self.world.values())
+            placed = counts.get("placed", 0)
+            span = time.monotonic() - self.first_judged if self.world else 0.0
+            ppm = 60.0 * placed / span if span > 5.0 else math.nan
+            cycle = sum(self.cycles) / len(self.cycles) * 1e3 if self.cycles else math.nan
+            missed = sum(v for k, v in counts.items() if k != "placed")
+            return (
+                f"t {time.monotonic() - self.t0:5.1f} s  seen {len(self.seen):4d}  placed "
+                f"{placed:4d}  not placed {missed:3d}  {ppm:6.1f} picks/min  mean cycle "
+                f"{cycle:5.1f} ms  queue {self.queue}"
             )
-            sys.stdout.flush()
-            if not more:
-                break
-            handle = nxt
-        elapsed = time.monotonic() - t_start
-        print()
-        t_js, q, _, eff = client.measured(first_cycle[0], first_cycle[1] + 0.05)
-        efforts = np.array([m.effort for _, _, m in client.joint_states])
-        peak = float(np.abs(efforts).max())
-        if args.debug:
-            stamps = np.array([s for _, s, _ in client.joint_states])
-            big = np.flatnonzero(np.abs(efforts).max(axis=1) > 0.9 * config.drives.torque_peak)
-            print(
-                "DEBUG",
-                [
-                    (round(stamps[k] - first_cycle[0], 4), efforts[k].round(0).tolist())
-                    for k in big[:10]
-                ],
-                "cycle length",
-                cycle.t[-1],
+
+    def judged(self) -> int:
+        with self.lock:
+            return len(self.world)
+
+    def close(self) -> None:
+        self.ex.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+
+
+class Demo:
+    """Start the stack, the recorder, the world and the object source; wait; stop; report."""
+
+    def __init__(self, opts: DemoOptions, workdir: Path) -> None:
+        self.opts = opts
+        self.workdir = workdir
+        self.params = params_file(workdir, opts)
+        self.run_bag = workdir / "run_bag"
+        nodes, _ = select_nodes(["driver", "state", "planner"])
+        self.stack = Bringup(nodes, self.params, timeout=opts.timeout)
+        self.extra: list[NodeProcess] = []  # record, conveyor_sim, replay, foxglove
+        self.interrupted = False
+
+    def on_signal(self, signum: int, frame: object = None) -> None:
+        self.interrupted = True
+        self.stack.on_signal(signum, frame)
+
+    def _start(self, name: str, argv: list[str], ready: str | None) -> NodeProcess:
+        proc = NodeProcess(
+            name, argv, ready=ready, keep=200, on_line=lambda line: self._echo(name, line)
+        )
+        self.extra.append(proc)
+        if ready is not None:
+            outcome = proc.wait_ready(self.opts.timeout, abort=lambda: self.interrupted)
+            if outcome is not Readiness.READY:
+                raise Par4Error(
+                    f"{name} did not become ready ({outcome.name.lower()}, "
+                    f"{describe_exit(proc.returncode)}): " + " | ".join(proc.tail(8))
+                )
+            self.stack.say(f"{name} ready (pid {proc.pid})")
+        return proc
+
+    def _echo(self, name: str, line: str) -> None:
+        # the nodes' warnings and errors are worth seeing; their routine lines are not
+        if "WARN" in line or "ERROR" in line or "Traceback" in line:
+            self.stack.echo(name, line)
+
+    def run(self) -> int:
+        opts = self.opts
+        failed = self.stack.start()
+        if failed is not None or self.interrupted:
+            return 1
+        self._start(
+            "record",
+            [str(installed_executable("record")), "-o", str(self.run_bag)],
+            r"record ready",
+        )
+        if opts.foxglove:
+            self._start("foxglove", [str(installed_executable("foxglove"))], r"foxglove ready")
+        self._start(
+            "conveyor_sim", ros_command("conveyor_sim", self.params), r"conveyor_sim ready"
+        )
+        source: NodeProcess | None = None
+        if not opts.live:
+            argv = [str(installed_executable("replay")), str(opts.bag)]
+            if opts.duration:
+                argv += ["--duration", f"{opts.duration:g}"]
+            source = self._start("replay", argv, None)
+        progress = Progress()
+        try:
+            return self._wait(progress, source)
+        finally:
+            progress.close()
+
+    def _wait(self, progress: Progress, source: NodeProcess | None) -> int:
+        """Until the source is done and every object is judged (or a node fails)."""
+        opts = self.opts
+        tty = sys.stdout.isatty()
+        t_arrivals = time.monotonic() + (opts.duration or 60.0)
+        done_at: float | None = None
+        last_print = 0.0
+        last_judged, last_change = 0, time.monotonic()
+        while not self.interrupted:
+            now = time.monotonic()
+            ended = self.stack.ended() or next(
+                (p for p in self.extra if p is not source and p.returncode is not None), None
             )
-        motion_round = go.duration + back.duration
+            if ended is not None:
+                self.stack.complain(f"{ended.name} ended: {describe_exit(ended.returncode)}")
+                for line in ended.tail(15):
+                    self.stack.echo(ended.name, line, error=True)
+                return 1
+            if done_at is None:
+                if source is not None and source.returncode is not None:
+                    if source.returncode != 0:
+                        self.stack.complain(
+                            f"replay failed ({describe_exit(source.returncode)}): "
+                            + " | ".join(source.tail(8))
+                        )
+                        return 1
+                    done_at = now
+                elif source is None and now >= t_arrivals:
+                    done_at = now
+            judged = progress.judged()
+            if judged != last_judged:
+                last_judged, last_change = judged, now
+            # done: the arrivals are over and no verdict came for JUDGE_GRACE seconds
+            if done_at is not None and now - max(done_at, last_change) > JUDGE_GRACE:
+                break
+            if now - last_print >= (1.0 if tty else 5.0):
+                last_print = now
+                text = progress.line()
+                sys.stdout.write(f"\r{text}   " if tty else f"[demo] {text}\n")
+                sys.stdout.flush()
+            time.sleep(0.1)
+        print(("\n" if tty else "") + f"[demo] {progress.line()}", flush=True)
+        if self.interrupted:
+            return 1
+        if not progress.judged():
+            self.stack.complain("no object was judged by the world: nothing to report")
+            return 1
+        return 0
+
+    def stop(self) -> bool:
+        """Stop the extra processes (newest first), then the stack; True if all were clean."""
+        clean = True
+        for proc in reversed(self.extra):
+            if proc.returncode is None:
+                code = proc.stop(StopTimeouts(sigint=10.0))
+                clean = clean and code == 0
+                self.stack.say(f"{proc.name} stopped: {describe_exit(code)}")
+        return self.stack.stop_all() and clean
+
+    def report(self) -> int:
+        from par4_planner.report import format_summary, load_run, write_report
+
+        out = self.opts.report
+        if out.exists():
+            shutil.rmtree(out)
+        run = load_run(self.run_bag)
+        summary = write_report(run, out)
+        shutil.copytree(self.run_bag, out / "run_bag")
         print("\n== summary")
-        print(
-            f"cycles            {cycles} in {elapsed:.1f} s = {60 * cycles / elapsed:.1f} "
-            f"cycles/min including start-up ({60 / motion_round:.1f} back to back)"
-        )
-        print(f"round trip        {motion_round:.4f} s (Par4 prototype: 0.248 s)")
-        if failure:
-            print(f"stopped early     {failure}")
-        print(
-            f"following error   max {math.degrees(max(errors, default=0.0)):.3f} deg in motion "
-            "(thesis prototype: 0.18 deg)"
-        )
-        print(
-            f"peak torque       {peak:.1f} N m of {config.drives.torque_peak:.1f} N m peak "
-            f"({config.drives.torque_nominal:.1f} nominal)"
-        )
-        plot(args.out, go, back, t_js - first_cycle[0], q, eff, config)
-        print(f"plot              {args.out}")
-        return 1 if failure else 0
-    except Exception:
-        for proc in procs:  # what the nodes said helps more than a traceback
-            print("".join(getattr(proc, "lines", [])[-15:]), file=sys.stderr)
-        raise
-    finally:
-        if client is not None:
-            client.close()
-        for p in reversed(procs):
-            stop_node(p)
+        print(format_summary(summary))
+        print(f"report            {out / 'index.html'} (and summary.md, *.png, run_bag/)")
+        return 0
 
 
-def concatenate(a, b):
-    """One trajectory: ``a`` then ``b`` (b starts where a ends, at rest)."""
-    from par4_planner.motion.trajectory import TrajectorySamples
-
-    fields = ("X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd", "tau")
-    return TrajectorySamples(
-        np.r_[a.t, b.t[1:] + a.t[-1]],
-        *(np.vstack([getattr(a, f), getattr(b, f)[1:]]) for f in fields),
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--live", action="store_true", help="objects from conveyor_sim, not the bag")
+    ap.add_argument(
+        "--bag", type=Path, default=BUNDLED_BAG, help="bag to replay (default: %(default)s)"
     )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="seconds of arrivals (default: the whole bag; --live: 60)",
+    )
+    ap.add_argument("--fidelity", default="servo", choices=["servo", "ideal"])
+    ap.add_argument("--rate", type=float, default=150.0, help="--live: arrivals per minute")
+    ap.add_argument("--arrival", default="regular", choices=["regular", "poisson"])
+    ap.add_argument("--report", type=Path, default=REPO / "report", help="report directory")
+    ap.add_argument(
+        "--foxglove", action="store_true", help="serve a live view on ws://localhost:8765"
+    )
+    return ap
 
 
-def plot(out: Path, go, back, t, q, eff, config) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
-    tg = go.samples.t
-    tb = back.samples.t + go.duration
-    for j, c in ((0, "tab:blue"), (2, "tab:orange")):
-        ax[0].plot(
-            np.r_[tg, tb],
-            np.degrees(np.r_[go.samples.q[:, j], back.samples.q[:, j]]),
-            color=c,
-            lw=2,
-            alpha=0.5,
-            label=f"joint_{j + 1} commanded",
-        )
-        ax[0].plot(t, np.degrees(q[:, j]), color=c, ls="--", label=f"joint_{j + 1} measured")
-        ax[1].plot(
-            np.r_[tg, tb],
-            np.r_[go.samples.tau[:, j], back.samples.tau[:, j]],
-            color=c,
-            lw=2,
-            alpha=0.5,
-            label=f"joint_{j + 1} planned torque",
-        )
-        ax[1].plot(t, eff[:, j], color=c, ls="--", label=f"joint_{j + 1} drive torque")
-    for lim in (config.drives.torque_peak, -config.drives.torque_peak):
-        ax[1].axhline(lim, color="k", ls=":")
-    ax[0].set(ylabel="joint angle [deg]", title="one Adept cycle: commanded vs measured")
-    ax[1].set(ylabel="torque [N m]", xlabel="t [s] from the goal's start stamp")
-    ax[0].legend(fontsize=8)
-    ax[1].legend(fontsize=8)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
+def main(argv: list[str] | None = None) -> int:
+    ap = parser()
+    args = ap.parse_args(argv)
+    if args.duration < 0 or not math.isfinite(args.duration):
+        ap.error(f"--duration {args.duration} must be >= 0")
+    if args.live and not 1.0 <= args.rate <= 600.0:
+        ap.error(f"--rate {args.rate} must be in [1, 600] objects per minute")
+    if not args.live and not (args.bag / "metadata.yaml").is_file():
+        ap.error(f"--bag {args.bag}: not a rosbag2 directory (no metadata.yaml)")
+    opts = DemoOptions(
+        live=args.live,
+        bag=args.bag.resolve(),
+        duration=args.duration,
+        fidelity=args.fidelity,
+        rate=args.rate,
+        arrival=args.arrival,
+        report=args.report.resolve(),
+        foxglove=args.foxglove,
+    )
+    workdir = Path(tempfile.mkdtemp(prefix="par4_demo_"))
+    try:
+        demo = Demo(opts, workdir)
+    except Par4Error as err:
+        print(f"demo: error: {err}", file=sys.stderr)
+        return 2
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, demo.on_signal)
+    what = "live objects from conveyor_sim" if opts.live else f"bag {opts.bag}"
+    demo.stack.say(f"conveyor demo: {what}, {opts.fidelity} mock; params {demo.params}")
+    try:
+        code = demo.run()
+    except Par4Error as err:
+        demo.stack.complain(str(err))
+        code = 1
+    finally:
+        clean = demo.stop()
+    if code == 0:
+        if not clean:
+            demo.stack.complain("not every process ended cleanly (see above); reporting anyway")
+        code = demo.report()
+    shutil.rmtree(workdir, ignore_errors=True)
+    return code
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The README's main command works: the demo starts the stack, cycles, summarises, plots."""
+"""The Adept-cycle demo starts driver and state, cycles, summarises, plots."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ def test_demo_runs_cycles_and_writes_summary_and_plot(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "par4_planner.tools.demo",
+            "par4_planner.tools.adept_demo",
             "--duration",
             "2",
             "--fidelity",

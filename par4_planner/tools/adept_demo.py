@@ -1,0 +1,214 @@
+"""``adept_demo``: the stack on mock hardware, running Adept cycles back to back (no conveyor).
+
+Starts the driver (servo mock) and the state node as separate processes, the way a user does,
+plans the Adept cycle (25 mm up, 305 mm across, 25 mm down and back) with the motion library,
+runs it for ``--duration`` seconds with a progress line, and ends with a summary (cycles per
+minute, round-trip time, following error, peak torque against the drive limit) and a PNG of
+commanded against measured motion.
+
+Usage: ``adept_demo [--duration 10] [--fidelity servo] [--out demo.png]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from par4_driver.model.config import default_config_path, load_robot_config
+from par4_driver.model.dynamics import Dynamics
+from par4_planner.motion.cycle import Law, MoveOptions, plan_move
+from par4_planner.ros.client import StackClient
+from par4_planner.ros.processes import start_node, stop_node
+
+PICK = np.array([-0.1525, 0.0, -0.65, 0.0])
+PLACE = np.array([0.1525, 0.0, -0.65, 0.0])
+
+
+def params_file(directory: Path, fidelity: str, max_period: float | None = None) -> Path:
+    data = yaml.safe_load(default_config_path("nodes.yaml").read_text())
+    p = data["par4_driver"]["ros__parameters"]
+    p["auto_start"] = True
+    p["hardware"]["fidelity"] = fidelity
+    if max_period is not None:
+        p["max_period"] = max_period
+    out = directory / "demo_nodes.yaml"
+    out.write_text(yaml.safe_dump(data))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="seconds of cycling")
+    ap.add_argument("--fidelity", default="servo", choices=["ideal", "servo"])
+    ap.add_argument("--law", default="time_optimal", choices=[law.value for law in Law])
+    ap.add_argument("--out", type=Path, default=Path("bench/results/demo.png"))
+    ap.add_argument(
+        "--max-period",
+        type=float,
+        default=None,
+        help="driver watchdog [s] (default: config/nodes.yaml's max_period, 20 ms)",
+    )
+    ap.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+
+    config = load_robot_config()
+    dyn = Dynamics(config)
+    opts = MoveOptions(law=Law(args.law))
+    home = np.r_[dyn.kin.home_pose[:3], 0.0]
+    approach = plan_move(config, home, PICK, opts, dynamics=dyn)
+    go = plan_move(config, PICK, PLACE, opts, dynamics=dyn)
+    back = plan_move(config, PLACE, PICK, opts, dynamics=dyn)
+    print(
+        f"planned the Adept cycle ({args.law}): {go.duration * 1e3:.1f} + "
+        f"{back.duration * 1e3:.1f} ms, planning {go.planning_time * 1e3:.1f} ms per move"
+    )
+
+    tmp = Path(tempfile.mkdtemp(prefix="par4_demo_"))
+    pf = params_file(tmp, args.fidelity, args.max_period)
+    procs = []
+    client = None
+    try:
+        procs.append(start_node("driver", pf, "active: control loop running"))
+        procs.append(start_node("state", pf, "state node ready"))
+        client = StackClient("par4_demo", poses=False)
+        client.wait_ready()
+        print(f"driver ({args.fidelity} mock) and state node running")
+        res = client.result(client.send(client.trajectory(approach.samples)))
+        if res.error_code != 0:
+            raise RuntimeError(f"approach failed: {res.error_string}")
+        t_start = time.monotonic()
+        cycles, errors = 0, []
+        failure = ""
+        cycle = concatenate(go.samples, back.samples)
+        # Each round trip is one goal, stamped to start when the previous one ends and sent
+        # while it runs: the driver queues it, so the robot cycles without gaps.
+        start = client.now() + 0.2
+        first_cycle = (start, start + cycle.t[-1])
+        handle = client.send(client.trajectory(cycle, start=start))
+        while True:
+            more = time.monotonic() - t_start < args.duration
+            if more:
+                start += cycle.t[-1]
+                nxt = client.send(client.trajectory(cycle, start=start))
+            r = client.result(handle)
+            if r.error_code != 0:
+                failure = f"cycle {cycles + 1} failed: {r.error_string}"
+                break
+            errors.append(max(r.max_following_error))
+            cycles += 1
+            elapsed = time.monotonic() - t_start
+            sys.stdout.write(
+                f"\rcycle {cycles:4d}  {60 * cycles / elapsed:6.1f} cycles/min  "
+                f"max following error {math.degrees(max(errors, default=0.0)):.3f} deg   "
+            )
+            sys.stdout.flush()
+            if not more:
+                break
+            handle = nxt
+        elapsed = time.monotonic() - t_start
+        print()
+        t_js, q, _, eff = client.measured(first_cycle[0], first_cycle[1] + 0.05)
+        efforts = np.array([m.effort for _, _, m in client.joint_states])
+        peak = float(np.abs(efforts).max())
+        if args.debug:
+            stamps = np.array([s for _, s, _ in client.joint_states])
+            big = np.flatnonzero(np.abs(efforts).max(axis=1) > 0.9 * config.drives.torque_peak)
+            print(
+                "DEBUG",
+                [
+                    (round(stamps[k] - first_cycle[0], 4), efforts[k].round(0).tolist())
+                    for k in big[:10]
+                ],
+                "cycle length",
+                cycle.t[-1],
+            )
+        motion_round = go.duration + back.duration
+        print("\n== summary")
+        print(
+            f"cycles            {cycles} in {elapsed:.1f} s = {60 * cycles / elapsed:.1f} "
+            f"cycles/min including start-up ({60 / motion_round:.1f} back to back)"
+        )
+        print(f"round trip        {motion_round:.4f} s (Par4 prototype: 0.248 s)")
+        if failure:
+            print(f"stopped early     {failure}")
+        print(
+            f"following error   max {math.degrees(max(errors, default=0.0)):.3f} deg in motion "
+            "(thesis prototype: 0.18 deg)"
+        )
+        print(
+            f"peak torque       {peak:.1f} N m of {config.drives.torque_peak:.1f} N m peak "
+            f"({config.drives.torque_nominal:.1f} nominal)"
+        )
+        plot(args.out, go, back, t_js - first_cycle[0], q, eff, config)
+        print(f"plot              {args.out}")
+        return 1 if failure else 0
+    except Exception:
+        for proc in procs:  # what the nodes said helps more than a traceback
+            print("".join(getattr(proc, "lines", [])[-15:]), file=sys.stderr)
+        raise
+    finally:
+        if client is not None:
+            client.close()
+        for p in reversed(procs):
+            stop_node(p)
+
+
+def concatenate(a, b):
+    """One trajectory: ``a`` then ``b`` (b starts where a ends, at rest)."""
+    from par4_planner.motion.trajectory import TrajectorySamples
+
+    fields = ("X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd", "tau")
+    return TrajectorySamples(
+        np.r_[a.t, b.t[1:] + a.t[-1]],
+        *(np.vstack([getattr(a, f), getattr(b, f)[1:]]) for f in fields),
+    )
+
+
+def plot(out: Path, go, back, t, q, eff, config) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
+    tg = go.samples.t
+    tb = back.samples.t + go.duration
+    for j, c in ((0, "tab:blue"), (2, "tab:orange")):
+        ax[0].plot(
+            np.r_[tg, tb],
+            np.degrees(np.r_[go.samples.q[:, j], back.samples.q[:, j]]),
+            color=c,
+            lw=2,
+            alpha=0.5,
+            label=f"joint_{j + 1} commanded",
+        )
+        ax[0].plot(t, np.degrees(q[:, j]), color=c, ls="--", label=f"joint_{j + 1} measured")
+        ax[1].plot(
+            np.r_[tg, tb],
+            np.r_[go.samples.tau[:, j], back.samples.tau[:, j]],
+            color=c,
+            lw=2,
+            alpha=0.5,
+            label=f"joint_{j + 1} planned torque",
+        )
+        ax[1].plot(t, eff[:, j], color=c, ls="--", label=f"joint_{j + 1} drive torque")
+    for lim in (config.drives.torque_peak, -config.drives.torque_peak):
+        ax[1].axhline(lim, color="k", ls=":")
+    ax[0].set(ylabel="joint angle [deg]", title="one Adept cycle: commanded vs measured")
+    ax[1].set(ylabel="torque [N m]", xlabel="t [s] from the goal's start stamp")
+    ax[0].legend(fontsize=8)
+    ax[1].legend(fontsize=8)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
