@@ -370,14 +370,44 @@ class PathConstraints:
                 f"time-optimal law: infeasible at rest at s = {self.s[k]:.4f} m (gravity "
                 "torque beyond the limit?)"
             )
-        # v_cap ≤ √(a_max S) (a few m/s): 2⁻²² of it is well below 1e-5 m/s
-        for _ in range(22):
-            mid = 0.5 * (lo_v + hi_v)
-            l, h = self.accel_bounds(mid)
-            feas = l <= h
-            lo_v = np.where(feas, mid, lo_v)
-            hi_v = np.where(feas, hi_v, mid)
-        return replace(self, v_cap=np.where(ok, self.v_cap, lo_v))
+        # Only the nodes whose interval is empty at v_cap are searched (a few, at corners):
+        # each round evaluates K speeds per node in one vectorised call and keeps the bracket
+        # below the first infeasible one. v_cap ≤ √(a_max S) (a few m/s): after 3 rounds of
+        # K = 128 the bracket is 2⁻²¹ of it, well below 1e-5 m/s (as 22 bisection steps, in 3
+        # numpy calls instead of 22).
+        bad = np.flatnonzero(~ok)
+        K = 128
+        sub = self.at_nodes(np.repeat(bad, K))
+        lo_b, hi_b = lo_v[bad], hi_v[bad]
+        frac = np.arange(1, K + 1) / K  # the bracket's upper end is known infeasible
+        for _ in range(3):
+            grid = lo_b[:, None] + (hi_b - lo_b)[:, None] * frac[None, :]
+            l, h = sub.accel_bounds(grid.ravel())
+            feas = (l <= h).reshape(bad.size, K)
+            first_bad = np.where(feas.all(axis=1), K - 1, np.argmin(feas, axis=1))
+            rows = np.arange(bad.size)
+            hi_b = grid[rows, first_bad]
+            lo_b = np.where(first_bad > 0, grid[rows, np.maximum(first_bad - 1, 0)], lo_b)
+        v_cap = self.v_cap.copy()
+        v_cap[bad] = lo_b
+        return replace(self, v_cap=v_cap)
+
+    def at_nodes(self, idx: np.ndarray) -> PathConstraints:
+        """The constraints at the nodes ``idx`` only (for vectorised per-node work)."""
+        return replace(
+            self,
+            s=self.s[idx],
+            cart_alpha=self.cart_alpha[idx],
+            cart_beta=self.cart_beta[idx],
+            cart_gamma=self.cart_gamma[idx],
+            rows_A=self.rows_A[idx],
+            rows_B=self.rows_B[idx],
+            rows_F=self.rows_F[idx],
+            rows_C=self.rows_C[idx],
+            rows_lim=self.rows_lim[idx],
+            v_cap=self.v_cap[idx],
+            q_speed_per_v=self.q_speed_per_v[idx],
+        )
 
 
 def _box_filtered(tk: F64, s: F64, v: F64, acc: F64, width: float) -> CubicLaw:
