@@ -87,8 +87,8 @@ class MoveOptions:
         torque_limit: motor torque bound [N·m] (default: the drives' peak rating).
         topp_step: time-optimal law: grid step in s [m] (``time_optimal_law``'s ds). A
             coarser grid plans faster and slightly slower motions (the law is checked against
-            the limits exactly between the nodes either way): 4e-3 instead of 2e-3 halves the
-            planning time and lengthens a conveyor cycle by ~0.3 %
+            the limits exactly between the nodes either way): 4e-3 instead of 2e-3 cuts the
+            planning time by a quarter and lengthens a conveyor cycle by ~0.7 %
             (``bench/bench_conveyor.py --planning``).
     """
 

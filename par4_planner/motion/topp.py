@@ -301,13 +301,26 @@ class PathConstraints:
         )
         return out.with_torque_cap()
 
-    def ratios(self, s: F64, v: F64, a: F64, j: F64, path: CompositePath) -> dict[str, F64]:
+    def ratios(
+        self,
+        s: F64,
+        v: F64,
+        a: F64,
+        j: F64,
+        path: CompositePath,
+        *,
+        kinematic_first: bool = False,
+    ) -> dict[str, F64]:
         """Each constraint's use at samples (s, v, a, j) as a fraction of its limit (1 = at it).
 
         The Cartesian acceleration uses the exact path derivatives at s (curvature peaks fall
         between grid nodes); torques and joint accelerations come from the same IGM, joint
         motion and dynamic model as the resolved trajectory (interpolated from the node rows
         when the constraints carry no model); the joint-speed use is interpolated.
+
+        ``kinematic_first``: when the Cartesian acceleration, joint speed or path jerk already
+        exceeds its limit, the torque and joint-acceleration uses are not computed (returned
+        as NaN): the profile is refused anyway, and the dynamic model is most of the cost.
         """
 
         def interp(arr: F64) -> F64:
@@ -318,6 +331,16 @@ class PathConstraints:
         e = path.evaluate(s)
         v2 = v * v
         acc = e.dp * a[:, None] + e.ddp * v2[:, None]
+        kinematic = {
+            "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
+            "joint speed": v * interp(self.q_speed_per_v),
+            "path jerk": np.abs(j) / self.j_max,
+        }
+        if kinematic_first and max(float(r.max()) for r in kinematic.values()) > (
+            1.0 + LIMIT_TOLERANCE
+        ):
+            nan = np.full(s.shape, np.nan)
+            return {**kinematic, "torque": nan, "joint acceleration": nan}
         if self.dyn is None:
             rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
             rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
@@ -331,11 +354,11 @@ class PathConstraints:
             rows = np.hstack([tau, qdd])
         rows = np.abs(rows) / interp(self.rows_lim)
         return {
-            "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
+            "cartesian acceleration": kinematic["cartesian acceleration"],
             "torque": rows[:, :4].max(axis=1),
             "joint acceleration": rows[:, 4:].max(axis=1),
-            "joint speed": v * interp(self.q_speed_per_v),
-            "path jerk": np.abs(j) / self.j_max,
+            "joint speed": kinematic["joint speed"],
+            "path jerk": kinematic["path jerk"],
         }
 
     def use_profile(self, law: TimeLaw, path: CompositePath) -> tuple[F64, F64]:
@@ -343,7 +366,9 @@ class PathConstraints:
         s, ratios = self.use_by_constraint(law, path)
         return s, np.max(np.stack(list(ratios.values())), axis=0)
 
-    def use_by_constraint(self, law: TimeLaw, path: CompositePath) -> tuple[F64, dict[str, F64]]:
+    def use_by_constraint(
+        self, law: TimeLaw, path: CompositePath, *, kinematic_first: bool = False
+    ) -> tuple[F64, dict[str, F64]]:
         """(s, each constraint's use as in ``ratios``) at every break and mid-piece of ``law``.
 
         Laws without breaks (``t``) are checked every 0.2 ms (at least 600 times).
@@ -353,7 +378,7 @@ class PathConstraints:
         else:
             t = np.linspace(0.0, law.duration, max(601, math.ceil(law.duration / 2e-4) + 1))
         s, v, a, j = law.evaluate(t)
-        return s, self.ratios(s, v, a, j, path)
+        return s, self.ratios(s, v, a, j, path, kinematic_first=kinematic_first)
 
     def with_torque_cap(self) -> PathConstraints:
         """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
@@ -623,6 +648,16 @@ def _local_factor(s: F64, s_chk: F64, ratio: F64, power: float, reach: int) -> F
     return minimum_filter1d(need, size=2 * reach + 1, mode="nearest")
 
 
+#: The first round caps the speed in curves at the centripetal limit of this fraction of a_max.
+#: The jerk filter averages the speed over T_j, so a profile that meets the curvature's speed
+#: limit exactly exceeds it after filtering (by 3-7 % of a_max at clothoid corners); the local
+#: lowering of the next round then slowed a wide stretch around each corner. Capped at 0.9 up
+#: front, one round usually holds and the laws are faster: the Adept one way 121.16 ms instead
+#: of 122.82 (2 mm grid), conveyor cycles 416.4 ms instead of 419.5 on average, half the
+#: forward/backward passes (bench_motion, bench_conveyor --planning).
+CURVE_PRECAP = 0.9
+
+
 def _solve_at(
     pc0: PathConstraints,
     path: CompositePath,
@@ -639,6 +674,10 @@ def _solve_at(
     # |s̈| ≤ a_max·fraction, so |s⃛| ≤ j_max (0.05 % margin against rounding at the bound)
     T_j = 2.0005 * pc.a_max / j_max
     cap = pc.v_cap.copy()
+    g_eff = np.maximum(pc.cart_gamma - pc.cart_beta**2 / pc.cart_alpha, 0.0)
+    with np.errstate(divide="ignore"):
+        v_curve = np.where(g_eff > 0, (CURVE_PRECAP * pc.a_max**2 / g_eff) ** 0.25, np.inf)
+    cap = np.minimum(cap, v_curve)
     worst = np.inf
     for _ in range(max_rounds):
         vb = pc.reversed().max_accel_pass(cap[::-1])[::-1]  # maximal deceleration
@@ -652,9 +691,12 @@ def _solve_at(
         acc = (v[1:] ** 2 - v[:-1] ** 2) / (2 * steps)  # constant on each interval
         tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
         law = _box_filtered(tk, s, v, acc, T_j)
-        s_chk, ratios = pc0.use_by_constraint(law, path)
+        # the dynamic uses are computed only once the kinematic ones hold (NaN until then:
+        # the round's corrections then come from the kinematic ones alone)
+        s_chk, ratios = pc0.use_by_constraint(law, path, kinematic_first=True)
         worst_name, worst = max(
-            ((k, float(r.max())) for k, r in ratios.items()), key=lambda kv: kv[1]
+            ((k, float(np.nanmax(r, initial=0.0))) for k, r in ratios.items()),
+            key=lambda kv: kv[1],
         )
         if worst <= 1.0 + LIMIT_TOLERANCE:
             return law
@@ -665,7 +707,7 @@ def _solve_at(
         #   there, which lowers s̈ and, where a row then bounds the speed, the speed cap;
         lim = pc.rows_lim
         for name, cols in (("torque", slice(0, 4)), ("joint acceleration", slice(4, 8))):
-            if ratios[name].max() > 1.0:
+            if np.nanmax(ratios[name], initial=0.0) > 1.0:
                 lim = lim.copy()
                 lim[:, cols] *= _local_factor(s, s_chk, ratios[name], 1.0, reach)[:, None]
         if lim is not pc.rows_lim:
