@@ -37,6 +37,7 @@ ALLOWED: dict[str, set[str]] = {
     "par4_planner.motion": {"par4_driver.model", "par4_driver.control.moves"},
     "par4_planner.conveyor": {"par4_driver.model", "par4_planner.motion"},
     "par4_planner.bags": set(),
+    "par4_planner.report": {"par4_driver.model", "par4_planner.bags"},  # ROS-free (rosbags)
     "par4_planner.ros": {
         "par4_driver.model",
         "par4_driver.control.execution",  # the driver's result codes (its action interface)

@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+if TYPE_CHECKING:
+    from rosbags.interfaces.typing import Typesdict
 
 __all__ = ["find_msg_dir", "par4_typestore"]
 
@@ -40,7 +44,7 @@ def find_msg_dir() -> Path:
 def par4_typestore(msg_dir: Path | None = None) -> Typestore:
     """Return a ROS 2 Jazzy typestore with every ``par4_msgs/msg`` type registered."""
     store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict = {}
+    types: Typesdict = {}
     for path in sorted((msg_dir or find_msg_dir()).glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"par4_msgs/msg/{path.stem}"))
     store.register(types)
