@@ -114,4 +114,26 @@ else
         > build/colcon.log 2>&1 || { tail -60 build/colcon.log >&2; die "colcon build failed (full log: build/colcon.log)."; }
     echo "$build_stamp" > "$STAMPS/build"
 fi
+
+# --- 3. chromium (system package) for the run report's browser test (test/report) -------------
+# Fast path: one file test when it is installed. Otherwise apt as root (~1 min); never fatal: the
+# test then fails and says how to install it.
+if [[ ! -x /usr/bin/chromium ]]; then
+    if [[ "$(id -u)" == 0 ]] && command -v apt-get >/dev/null; then
+        say "installing Debian's chromium for the report's browser test (apt-get, ~1 min)"
+        t_apt=$(date +%s)
+        mkdir -p "$ROOT/build"
+        export DEBIAN_FRONTEND=noninteractive
+        if apt-get install -y --no-install-recommends chromium > "$ROOT/build/apt-chromium.log" 2>&1 \
+            || { apt-get update >> "$ROOT/build/apt-chromium.log" 2>&1 \
+                 && apt-get install -y --no-install-recommends chromium \
+                    >> "$ROOT/build/apt-chromium.log" 2>&1; }; then
+            say "chromium installed in $(( $(date +%s) - t_apt )) s"
+        else
+            say "NOTICE: apt-get could not install chromium (build/apt-chromium.log); the report's browser test will fail"
+        fi
+    else
+        say "NOTICE: /usr/bin/chromium is missing and this is not root with apt-get: the report's browser test (test/report) will fail; install it with 'sudo apt-get install -y --no-install-recommends chromium'"
+    fi
+fi
 say "ready in $(( $(date +%s) - T0 )) s: run commands through tools/run (it sources the environment)"
