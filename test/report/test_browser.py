@@ -19,6 +19,7 @@ import base64
 import json
 import re
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -204,3 +205,11 @@ def test_chromium_is_the_debian_package() -> None:
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.startswith("Chromium "), res.stdout
+
+
+def test_a_missing_chromium_fails_saying_how_to_install_it(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setattr(sys.modules[__name__], "CHROMIUM", tmp_path / "no-chromium")
+    with pytest.raises(pytest.fail.Exception, match="apt-get install -y --no-install-recommends"):
+        chromium()
