@@ -34,6 +34,7 @@ setup(
             "planner = par4_planner.ros.planner_node:main",
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
             "bringup = par4_planner.tools.bringup:main",
+            "foxglove = par4_planner.ros.foxglove_bridge:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [
