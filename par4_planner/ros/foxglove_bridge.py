@@ -228,7 +228,7 @@ class FoxgloveBridge:
         )
 
     def stop(self) -> None:
-        """Stop serving: drop the subscriptions and the timer, close the channels and the server."""
+        """Stop serving: drop the subscriptions and the timer, close the channels, the server."""
         self.node.destroy_timer(self._timer)
         for fwd in self._forwards.values():
             self.node.destroy_subscription(fwd.subscription)
@@ -245,7 +245,7 @@ def start_bridge(
     host: str = DEFAULT_HOST,
     discovery_period: float = 1.0,
 ) -> FoxgloveBridge:
-    """Serve ``topics`` of the ROS graph over Foxglove WebSocket on ``host:port``; return the bridge.
+    """Serve ``topics`` over Foxglove WebSocket on ``host:port``; return the running bridge.
 
     Args:
         node: the node that subscribes; the caller spins it (its executor runs the forwarding
@@ -258,9 +258,7 @@ def start_bridge(
     Raises:
         BridgeError: a bad topic name or option, or the port cannot be bound (in use).
     """
-    return FoxgloveBridge(
-        node, topics, port=port, host=host, discovery_period=discovery_period
-    )
+    return FoxgloveBridge(node, topics, port=port, host=host, discovery_period=discovery_period)
 
 
 def _parse_args(argv: Sequence[str]) -> argparse.Namespace:

@@ -52,11 +52,11 @@ _TYPE_RE = re.compile(r"^([A-Za-z][\w/]*)")
 
 
 class MsgDefinitionError(LookupError):
-    """A message type whose ``.msg`` file (or a nested type's) is not installed, or is malformed."""
+    """A message type whose ``.msg`` file (or a nested type's) is not installed or malformed."""
 
 
 def prefixes() -> list[Path]:
-    """The install prefixes searched for ``share/<pkg>/msg``: AMENT_PREFIX_PATH, then sys.prefix."""
+    """The prefixes searched for ``share/<pkg>/msg``: AMENT_PREFIX_PATH, then sys.prefix."""
     out = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     env = Path(sys.prefix)
     if env not in out:
