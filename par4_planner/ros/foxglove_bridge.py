@@ -102,10 +102,10 @@ def subscription_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:
 
 def _message_class(type_name: str) -> type:
     """The rclpy message class of ``pkg/msg/Type``."""
-    pkg, kind, name = type_name.split("/")
     try:
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    except (ImportError, AttributeError) as err:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)  # type: ignore[no-any-return]
+    except (ValueError, ImportError, AttributeError) as err:
         raise BridgeError(f"message type {type_name} is not importable: {err}") from err
 
 
