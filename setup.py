@@ -36,6 +36,7 @@ setup(
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
             "bringup = par4_planner.tools.bringup:main",
             "report = par4_planner.report.__main__:main",
+            "foxglove = par4_planner.ros.foxglove_bridge:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [
