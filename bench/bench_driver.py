@@ -50,7 +50,7 @@ from par4_driver.model.dynamics import Dynamics
 from par4_planner.motion.cycle import MoveOptions, plan_move
 from par4_planner.ros.client import StackClient
 from par4_planner.ros.processes import start_node, stop_node
-from par4_planner.tools.demo import PICK, PLACE, concatenate, params_file
+from par4_planner.tools.adept_demo import PICK, PLACE, concatenate, params_file
 
 FLOOR = Path(__file__).resolve().parent / "floor.py"
 CLK_TCK = os.sysconf("SC_CLK_TCK")

@@ -370,10 +370,34 @@ class Controller:
         """The next queued goal (None when the queue is empty)."""
         return self.queue[0] if self.queue else None
 
+    def _same_slot(self, old: JointTrajectoryPlan, new: JointTrajectoryPlan) -> bool:
+        """Whether ``new`` re-plans ``old``'s slot of a chain without touching the rest: the
+        same duration (1 ns) and the same last point (``start_tolerance``), so the goals after
+        it still begin where and when it ends (a pick cycle re-targeted to a fresher object
+        position)."""
+        return abs(new.duration - old.duration) <= 1e-9 and self._begins_at_end(old, new)
+
+    def _begins_at_end(self, old: JointTrajectoryPlan, new: JointTrajectoryPlan) -> bool:
+        return float(np.abs(new.q[-1] - old.q[-1]).max()) <= self.params.start_tolerance
+
     def _enqueue(self, goal: Goal) -> None:
         """Queue a future-stamped goal. It replaces the queued goals stamped at or after its own
         stamp (a newer plan for that time: the stamps, not the starts, which may have slipped);
-        the queue holds at most ``queue_depth`` goals."""
+        the queue holds at most ``queue_depth`` goals. A goal stamped like a queued one that
+        ends when and where it does (``_same_slot``) replaces that one only: the chain after it
+        stays."""
+        same = [g for g in self.queue if abs(g.stamp - goal.stamp) <= 1e-9]
+        if same and self._same_slot(same[0].plan, goal.plan):
+            old = same[0]
+            goal.plan.start = old.plan.start  # its slot, slipped or not
+            k = next(i for i, g in enumerate(self.queue) if g is old)  # identity, not ==
+            self.queue[k] = goal
+            old.finish(
+                GoalStatus.PREEMPTED,
+                ResultCode.PREEMPTED,
+                "replaced by a newer plan for the same slot (same stamp, end and duration)",
+            )
+            return
         keep = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
         for g in self.queue[len(keep) :]:
             g.finish(GoalStatus.PREEMPTED, ResultCode.PREEMPTED, "replaced by a newer queued goal")
@@ -447,6 +471,18 @@ class Controller:
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
         m = self.motion
+        running = self.goal
+        if (
+            running is not None
+            and not running.done.is_set()
+            and isinstance(m, SplicedTrajectory)
+            and not plan.start_now
+            and abs(goal.stamp - running.stamp) <= 1e-9
+            and self._same_slot(m.plan, plan)
+        ):
+            # a re-plan of the running goal's slot (same stamp, end and duration): it keeps
+            # the running schedule, slipped or not, so the goals queued after it still follow
+            plan.start = m.plan.start
         ended = m is None or (
             isinstance(m, SplicedTrajectory)
             and now >= m.plan.start + m.plan.duration - 2 * self.params.period

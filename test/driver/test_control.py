@@ -317,7 +317,7 @@ def test_a_late_period_does_not_hurt_the_servo_following_error(dyn) -> None:
     on the Adept cycle); the command carries the motion, which the drive follows meanwhile."""
     import math
 
-    from par4_planner.tools.demo import concatenate
+    from par4_planner.tools.adept_demo import concatenate
 
     def max_error(late: float) -> float:
         ctl, _ = make(dyn, "servo")
@@ -388,13 +388,74 @@ def test_a_full_queue_refuses_the_new_goal_and_keeps_the_queued_ones(dyn) -> Non
 def test_a_queued_goal_replaces_those_at_or_after_its_start_and_cancel_removes_one(dyn) -> None:
     ctl, go, back, _log, t, start = _at_pick(dyn)
     goals, starts = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
-    newer = ctl.submit(plan_of(ctl, go.samples, starts[2]), t)  # a new plan for goal 2's time
+    # a new plan for goal 2's time that does not end when goal 2 did (a slower move)
+    slower = plan_move(dyn.config, PICK, PLACE, MoveOptions(a_max=100.0), dynamics=dyn)
+    newer = ctl.submit(plan_of(ctl, slower.samples, starts[2]), t)
     assert goals[2].status is GoalStatus.PREEMPTED
     assert goals[3].status is GoalStatus.PREEMPTED
     assert ctl.queue == [goals[1], newer]
     ctl.cancel(goals[1], t)
     assert goals[1].status is GoalStatus.CANCELED
     assert ctl.queue == [newer]
+
+
+def _bumped(samples, amp: float):
+    """The same motion with a smooth detour of ``amp`` rad on joint_1 in its middle: the same
+    duration, start and end (a re-targeted cycle). b = sin⁴(πt/T) and its exact derivatives."""
+    from dataclasses import replace as dc_replace
+
+    T = samples.t[-1]
+    w = np.pi / T
+    sn, cs = np.sin(w * samples.t), np.cos(w * samples.t)
+    b = np.stack([sn**4, 4 * sn**3 * cs * w, (12 * sn**2 * cs**2 - 4 * sn**4) * w**2])
+    q, qd, qdd = samples.q.copy(), samples.qd.copy(), samples.qdd.copy()
+    q[:, 0] += amp * b[0]
+    qd[:, 0] += amp * b[1]
+    qdd[:, 0] += amp * b[2]
+    return dc_replace(samples, q=q, qd=qd, qdd=qdd)
+
+
+def test_a_replan_of_a_queued_slot_replaces_that_goal_only(dyn) -> None:
+    """A goal stamped like a queued one that ends when and where it does (a re-targeted pick
+    cycle): it replaces that goal only; the chain after it stays and runs."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
+    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[2]), t)
+    assert goals[2].status is GoalStatus.PREEMPTED
+    assert "same slot" in goals[2].message
+    assert ctl.queue == [goals[1], newer, goals[3]]
+    t = run(ctl, t, starts[3] + back.duration + 0.05, log)
+    done = [goals[0], goals[1], newer, goals[3]]
+    assert [g.status for g in done] == [GoalStatus.SUCCEEDED] * 4, [g.message for g in done]
+    assert newer.started_at == pytest.approx(starts[2])
+    assert goals[3].started_at == pytest.approx(starts[3])
+    # the detour was run: joint_1 half-way through slot 2 is 2 mrad off the original plan
+    tl = np.array([e[0] for e in log])
+    k = int(np.argmin(np.abs(tl - (starts[2] + go.duration / 2))))
+    original = np.interp(tl[k] - starts[2], go.samples.t, go.samples.q[:, 0])
+    assert log[k][1][0] - original == pytest.approx(2e-3, abs=1e-4)
+
+
+def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> None:
+    """The same for the goal that is running: it is spliced in at once (the correction fades
+    over the blend), keeps the running schedule, and the queued goals still follow."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    t = run(ctl, t, starts[0] + 0.2 * go.duration, log)
+    k0 = len(log)
+    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[0]), t)
+    assert goals[0].status is GoalStatus.PREEMPTED
+    assert ctl.goal is newer
+    assert ctl.queue == goals[1:]
+    assert newer.plan.start == pytest.approx(starts[0])
+    t = run(ctl, t, starts[2] + go.duration + 0.05, log)
+    done = [newer, goals[1], goals[2]]
+    assert [g.status for g in done] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in done]
+    assert goals[1].started_at == pytest.approx(starts[1])
+    # no jump at the splice: each step is within the speed the set-point has
+    q = np.array([e[1] for e in log[k0 - 5 : k0 + 100]])
+    qd = np.array([e[2] for e in log[k0 - 5 : k0 + 100]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
 
 
 def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
@@ -458,7 +519,7 @@ def test_a_cycle_stamped_early_follows_the_running_cycle_instead_of_preempting_i
     ahead of the robot's slipped schedule, lands while the running cycle is still at PICK: the
     robot is at its first point then, yet it must follow on at the end, not preempt the cycle
     (31 of 90 bench cycles were PREEMPTED)."""
-    from par4_planner.tools.demo import concatenate
+    from par4_planner.tools.adept_demo import concatenate
 
     ctl, go, back, log, t, start = _at_pick(dyn)
     cycle = concatenate(go.samples, back.samples)
@@ -497,7 +558,7 @@ def test_a_chain_survives_a_slow_client_and_late_periods(dyn, seed) -> None:
     goals take up to 0.45 s to reach the driver and whose results up to 0.3 s to be read, and
     1 % of periods 2–15 ms late: no goal fails (this simulation broke the chain ~30 times in 30 s
     before goals were queued behind waiting ones, by stamp)."""
-    from par4_planner.tools.demo import concatenate
+    from par4_planner.tools.adept_demo import concatenate
 
     rng = np.random.default_rng(seed)
     ctl, go, back, _, t, _ = _at_pick(dyn)
