@@ -96,6 +96,11 @@ par4_planner:
                                      # (the driver validates it first: 20-100 ms here)
     start_tolerance: 0.002           # the driver may start a cycle this late at most [s]; later it
                                      # refuses it (LATE_START) and the object is planned again
+    retarget_min: 0.0002             # a cycle sent whose object's predicted grasp point moved by
+    retarget_max: 0.005              #   this much or more, up to retarget_max [m] (a fresher
+                                     #   detection, a new belt speed), is re-aimed and sent again
+                                     #   for the same slot (the driver replaces or splices it; it
+                                     #   blends in from send_margin on); retarget_max 0 = never
     diagnostics_rate: 1.0            # [Hz]
 par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt, encoder, camera and
   ros__parameters:                   # the judge of every pick (conveyor_sim/outcomes)

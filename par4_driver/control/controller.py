@@ -359,7 +359,11 @@ class Controller:
             # robot idle in a gap of the chain must not start a later goal before them (the
             # earlier one preempted it when it fell due: the preemptions under load).
             future = plan.start > now + 2 * self.params.period
-            if future and (self.mode is Mode.EXECUTING or self.queue):
+            if (
+                future
+                and (self.mode is Mode.EXECUTING or self.queue)
+                and not self._replans_active(goal)
+            ):
                 self._enqueue(goal)
                 return goal
             self._activate(goal, now)
@@ -380,13 +384,37 @@ class Controller:
     def _begins_at_end(self, old: JointTrajectoryPlan, new: JointTrajectoryPlan) -> bool:
         return float(np.abs(new.q[-1] - old.q[-1]).max()) <= self.params.start_tolerance
 
+    @property
+    def _stamp_tolerance(self) -> float:
+        """Stamps this close [s] are the same slot: half a period. The node maps each goal's ROS
+        stamp to the loop's clock with an offset read anew per goal (microseconds apart): two
+        goals for one slot never carry bit-equal stamps here, and a re-target 3 µs "after"
+        the running goal was taken for its continuation (started a whole cycle late)."""
+        return 0.5 * self.params.period
+
+    def _same_stamp(self, a: float, b: float) -> bool:
+        return abs(a - b) <= self._stamp_tolerance
+
+    def _replans_active(self, goal: Goal) -> bool:
+        """Whether ``goal`` re-plans the active goal's slot (``_same_slot``, same stamp): it
+        replaces it at once (``_activate``), running or still waiting for its start."""
+        running, m = self.goal, self.motion
+        return (
+            running is not None
+            and not running.done.is_set()
+            and isinstance(m, SplicedTrajectory)
+            and not goal.plan.start_now
+            and self._same_stamp(goal.stamp, running.stamp)
+            and self._same_slot(m.plan, goal.plan)
+        )
+
     def _enqueue(self, goal: Goal) -> None:
         """Queue a future-stamped goal. It replaces the queued goals stamped at or after its own
         stamp (a newer plan for that time: the stamps, not the starts, which may have slipped);
         the queue holds at most ``queue_depth`` goals. A goal stamped like a queued one that
         ends when and where it does (``_same_slot``) replaces that one only: the chain after it
         stays."""
-        same = [g for g in self.queue if abs(g.stamp - goal.stamp) <= 1e-9]
+        same = [g for g in self.queue if self._same_stamp(g.stamp, goal.stamp)]
         if same and self._same_slot(same[0].plan, goal.plan):
             old = same[0]
             goal.plan.start = old.plan.start  # its slot, slipped or not
@@ -398,7 +426,7 @@ class Controller:
                 "replaced by a newer plan for the same slot (same stamp, end and duration)",
             )
             return
-        keep = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
+        keep = [g for g in self.queue if g.stamp < goal.stamp - self._stamp_tolerance]
         for g in self.queue[len(keep) :]:
             g.finish(GoalStatus.PREEMPTED, ResultCode.PREEMPTED, "replaced by a newer queued goal")
         if len(keep) >= self.params.queue_depth:
@@ -441,7 +469,7 @@ class Controller:
         or after it are replaced (``_enqueue``).
         """
         plan = goal.plan
-        earlier = [g for g in self.queue if g.stamp < goal.stamp - 1e-9]
+        earlier = [g for g in self.queue if g.stamp < goal.stamp - self._stamp_tolerance]
         if earlier:  # it continues the last of them, which has not started yet
             last = earlier[-1].plan
             end = last.start + last.duration
@@ -456,7 +484,7 @@ class Controller:
         if (
             plan.start < end
             and self._begins_at(plan, m.plan.q[-1])
-            and (running is None or goal.stamp > running.stamp + 1e-9)
+            and (running is None or goal.stamp > running.stamp + self._stamp_tolerance)
         ):
             plan.start = end
 
@@ -471,17 +499,10 @@ class Controller:
         moving = self.mode is Mode.EXECUTING or np.abs(qd).max() > 1e-6
         splice = None
         m = self.motion
-        running = self.goal
-        if (
-            running is not None
-            and not running.done.is_set()
-            and isinstance(m, SplicedTrajectory)
-            and not plan.start_now
-            and abs(goal.stamp - running.stamp) <= 1e-9
-            and self._same_slot(m.plan, plan)
-        ):
-            # a re-plan of the running goal's slot (same stamp, end and duration): it keeps
-            # the running schedule, slipped or not, so the goals queued after it still follow
+        replan = isinstance(m, SplicedTrajectory) and self._replans_active(goal)
+        if replan:
+            # a re-plan of the active goal's slot (same stamp, end and duration): it keeps
+            # the active schedule, slipped or not, so the goals queued after it still follow
             plan.start = m.plan.start
         ended = m is None or (
             isinstance(m, SplicedTrajectory)
@@ -555,6 +576,11 @@ class Controller:
         goal.started_at = plan.start
         self.mode = Mode.EXECUTING
         self._next_output = 0
+        if replan:
+            # the outputs already due were switched by the goal it re-plans: not again, and
+            # not late (a vacuum closing when the re-plan arrives, wherever the tool is then)
+            elapsed = now - plan.start
+            self._next_output = sum(1 for o in plan.outputs if o[0] <= elapsed)
         self._goal_end_wait = None
 
     def _continues(self, plan: JointTrajectoryPlan, now: float) -> bool:

@@ -39,7 +39,7 @@ from par4_planner.motion.cycle import Law, MoveOptions, plan_move, plan_trajecto
 from par4_planner.motion.limits import JointLimitSet, require_within_limits
 from par4_planner.motion.paths import plate_angle_change
 from par4_planner.motion.sequence import ConstantVelocity, Sequence
-from par4_planner.motion.trajectory import TrajectorySamples
+from par4_planner.motion.trajectory import PathTrajectory, TrajectorySamples
 
 __all__ = [
     "CycleConfig",
@@ -386,6 +386,64 @@ class CyclePlanner:
             ),
             planning_time=0.0,  # set by ``plan``, around the retry too
             iterations=it,
+        )
+
+    # ---- re-targeting ------------------------------------------------------------------
+
+    #: a re-target is blended in over at least this long before the grasp [s]
+    RETARGET_MIN_BLEND = 0.06
+
+    def retarget(
+        self, plan: CyclePlan, track: Track, belt: BeltEstimator, blend_from: float
+    ) -> CyclePlan:
+        """``plan`` re-aimed at the track's fresher prediction, on the same schedule.
+
+        The object's predicted position at ``plan.t_pick`` moved by Δ (a fresher detection,
+        a new belt speed estimate). The new cycle is the same motion up to ``blend_from``
+        [s, absolute]; from there the approach's end moves by Δ (blended in with zero speed and
+        acceleration at both ends), the dwell tracks the object Δ further, and the depart
+        starts Δ away and blends back to the unchanged place station. The start, the pick time,
+        the duration and the end are those of ``plan``: the cycles queued after it still
+        follow, and the driver takes it as a re-plan of the same slot (a spliced goal). No time
+        law is solved: ~2 ms for the samples and their limit check.
+
+        Raises:
+            InterceptionError: LATE when less than ``RETARGET_MIN_BLEND`` is left before the
+                grasp, LIMIT when the corrected cycle exceeds a limit (the caller keeps
+                ``plan``).
+        """
+        t_wall = time.perf_counter()
+        approach, dwell, depart, hold = plan.trajectory.pieces
+        if not isinstance(approach, PathTrajectory) or not isinstance(depart, PathTrajectory):
+            raise InterceptionError(
+                InterceptCode.UNREACHABLE, "this law's cycle cannot be re-targeted"
+            )
+        t0 = max(blend_from - plan.t_start, 0.0)
+        if approach.duration - t0 < self.RETARGET_MIN_BLEND:
+            raise InterceptionError(
+                InterceptCode.LATE,
+                f"the grasp is {(approach.duration - t0) * 1e3:.0f} ms away: too close to "
+                f"re-target (at least {self.RETARGET_MIN_BLEND * 1e3:.0f} ms)",
+            )
+        p_new = track.position(belt, plan.t_pick)
+        delta = p_new - plan.pick_position
+        a2 = approach.retargeted(delta, t0)
+        X_pick = a2.cartesian([a2.duration]).X[0]
+        assert isinstance(dwell, ConstantVelocity)
+        dw2 = ConstantVelocity(X_pick, dwell.v, dwell.duration, self.dyn, payload=dwell.payload)
+        d2 = depart.shifted_start(delta)
+        seq = Sequence([a2, dw2, d2, hold])
+        samples = seq.sample(self.config.period)
+        try:
+            require_within_limits(samples, self.limits)
+        except PlanningError as e:
+            raise InterceptionError(InterceptCode.LIMIT, f"re-target by {delta}: {e}") from e
+        return dataclasses.replace(
+            plan,
+            trajectory=seq,
+            samples=samples,
+            pick_position=X_pick[:3].copy(),
+            planning_time=time.perf_counter() - t_wall,
         )
 
     def _move(

@@ -123,6 +123,13 @@ class PlannerConfig:
         min_frames: a track is planned once its position is the mean of this many detections
             (one frame's noise, σ 0.5 mm, gave a 1.5 mm p99 interception error; 10 frames
             divide it by 3), or once it has not been seen for ``settle_timeout`` [s].
+        retarget_min, retarget_max: a cycle sent that has not started whose object's
+            prediction at the pick time has since moved by at least ``retarget_min`` and at
+            most ``retarget_max`` [m] (a fresher detection, a new belt speed) is re-targeted
+            (``CyclePlanner.retarget``) and sent again for the same slot, at least ``margin``
+            before its start; beyond ``retarget_max`` it is left as it is (retarget_max = 0:
+            never re-target).
+        max_retargets: re-targets of one cycle at most.
     """
 
     cycle: CycleConfig = field(default_factory=CycleConfig)
@@ -136,6 +143,9 @@ class PlannerConfig:
     min_confidence: float = 0.5
     min_frames: int = 10
     settle_timeout: float = 0.15
+    retarget_min: float = 2e-4
+    retarget_max: float = 5e-3
+    max_retargets: int = 3
 
     def __post_init__(self) -> None:
         Strategy(self.strategy)
@@ -145,6 +155,10 @@ class PlannerConfig:
             raise ValueError("queue_size and pipeline must be >= 1")
         if not (math.isfinite(self.send_margin) and self.send_margin >= 0):
             raise ValueError(f"send_margin {self.send_margin} s must be >= 0")
+        if not (math.isfinite(self.retarget_min) and self.retarget_min >= 0):
+            raise ValueError(f"retarget_min {self.retarget_min} m must be finite and >= 0")
+        if not (math.isfinite(self.retarget_max) and self.retarget_max >= 0):
+            raise ValueError(f"retarget_max {self.retarget_max} m must be finite and >= 0")
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +194,10 @@ class PickPlanner:
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
         self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
+        self.retarget_pending: dict[str, CyclePlan] = {}  # id -> the plan it replaced
+        self.retarget_counts: Counter = Counter()  # id -> re-targets sent
+        self.retargets = 0  # re-targets the driver took
+        self.retarget_shifts: list[float] = []  # [m] of those
 
     # ---- bookkeeping -------------------------------------------------------------------
 
@@ -502,11 +520,89 @@ class PickPlanner:
         self._event(now, e, plan.track_id, State.ACCEPTED)
         return True
 
+    # ---- re-targeting ------------------------------------------------------------------
+
+    def retarget_candidate(
+        self, now: float
+    ) -> tuple[CyclePlan, Track, BeltEstimator, float] | None:
+        """A cycle with the driver whose object's prediction moved (see ``PlannerConfig``):
+        (its plan, a copy of the track and of the belt, the blend start [s]), or None."""
+        cfg = self.config
+        if cfg.retarget_max <= 0 or self.recovering:
+            return None
+        # Only cycles that start after the driver surely has the re-target (``margin``: 1.5 ×
+        # its recent answer times, at least send_margin): it replaces the queued cycle in its
+        # slot and its correction blends in over the whole approach. A running cycle is not
+        # re-aimed: a splice that reached the driver during the blend faded over 50 ms into
+        # the grasp (0.1 m/s off, a failed grasp); one arriving just after its start is
+        # spliced in by the driver with the tiny difference b(u) of the blend's first ms.
+        blend_from = now + self.margin()
+        for plan in self.in_flight:
+            tid = plan.track_id
+            e = self.entries.get(tid)
+            if (
+                tid in self.retarget_pending
+                or e is None
+                or e.plan is not plan
+                or self.retarget_counts[tid] >= cfg.max_retargets
+                or plan.t_start < blend_from
+            ):
+                continue
+            shift = float(
+                np.linalg.norm(e.track.position(self.belt, plan.t_pick) - plan.pick_position)
+            )
+            if cfg.retarget_min <= shift <= cfg.retarget_max:
+                return plan, copy.deepcopy(e.track), copy.deepcopy(self.belt), blend_from
+        return None
+
+    def retargeted(self, now: float, old: CyclePlan, new: CyclePlan) -> bool:
+        """The node sends ``new`` for ``old``'s slot now: False when ``old`` is no longer the
+        cycle with the driver (it ended, the chain was cancelled meanwhile)."""
+        e = self.entries.get(old.track_id)
+        k = next((i for i, c in enumerate(self.in_flight) if c is old), None)
+        if e is None or e.plan is not old or k is None or self.recovering:
+            return False
+        self.in_flight[k] = new
+        e.plan = new
+        self.retarget_pending[old.track_id] = old
+        self.retarget_counts[old.track_id] += 1
+        shift = float(np.linalg.norm(new.pick_position - old.pick_position))
+        self._event(
+            now,
+            e,
+            old.track_id,
+            State.ACCEPTED,
+            f"re-targeted by {shift * 1e3:.2f} mm (fresher prediction)",
+        )
+        return True
+
+    def retarget_answer(self, track_id: str, taken: bool) -> None:
+        """The driver took the re-targeted cycle (it replaced the one sent before), or refused
+        it (the one sent before still runs: it is the cycle again)."""
+        old = self.retarget_pending.pop(track_id, None)
+        if old is None:
+            return
+        e = self.entries.get(track_id)
+        k = next((i for i, c in enumerate(self.in_flight) if c.track_id == track_id), None)
+        if taken:
+            if k is not None:
+                self.retargets += 1
+                self.retarget_shifts.append(
+                    float(np.linalg.norm(self.in_flight[k].pick_position - old.pick_position))
+                )
+            return
+        if k is not None:
+            self.in_flight[k] = old
+        if e is not None:
+            e.plan = old
+
     def finished(
         self, now: float, track_id: str, success: bool, reason: str, not_run: bool = False
     ) -> None:
         """The driver's result for a cycle. ``not_run``: the driver refused to start it (late
         start): the robot did not move, so the chain holds and the object is queued again."""
+        self.retarget_pending.pop(track_id, None)
+        self.retarget_counts.pop(track_id, None)
         plan = next((c for c in self.in_flight if c.track_id == track_id), None)
         if plan is None and not success:
             return  # a cycle already cancelled and its object queued again

@@ -8,6 +8,7 @@ the motor torques of the dynamic model.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -224,6 +225,11 @@ class PathTrajectory(Trajectory):
         self.v0 = np.asarray(start_velocity, dtype=float)
         self.v1 = np.asarray(end_velocity, dtype=float)
         self.correction = np.asarray(end_correction, dtype=float)
+        #: more end offsets (r [m], t0 [s]), each blended in from t0 on (re-targets: the motion
+        #: before t0, already sent, is kept)
+        self.late_corrections: tuple[tuple[F64, float], ...] = ()
+        #: an offset of the start point [m] blended out over the motion (see ``cartesian``)
+        self.start_correction = np.zeros(3)
         if self.v0.shape != (3,) or self.v1.shape != (3,) or self.correction.shape != (3,):
             raise PlanningError("start/end velocity and end correction must be 3-vectors")
         if abs(law.distance - path.length) > 1e-6 * max(1.0, path.length):
@@ -231,10 +237,29 @@ class PathTrajectory(Trajectory):
                 f"time law covers {law.distance:.6f} m but the path is {path.length:.6f} m long"
             )
 
+    def retargeted(self, end_shift: ArrayLike, from_time: float) -> PathTrajectory:
+        """A copy whose end point moves by ``end_shift`` [m], blended in from ``from_time`` [s]
+        on (before it the copy is this motion exactly). Same path, law and duration."""
+        if not 0.0 <= from_time < self.duration:
+            raise PlanningError(
+                f"retargeted: blend start {from_time:.4f} s outside [0, {self.duration:.4f}) s"
+            )
+        out = copy.copy(self)
+        shift = np.asarray(end_shift, dtype=float)
+        out.late_corrections = (*self.late_corrections, (shift, float(from_time)))
+        return out
+
+    def shifted_start(self, start_shift: ArrayLike) -> PathTrajectory:
+        """A copy that starts ``start_shift`` [m] away and ends where this one does."""
+        out = copy.copy(self)
+        out.start_correction = self.start_correction + np.asarray(start_shift, dtype=float)
+        return out
+
     @property
     def drift_displacement(self) -> F64:
-        """D(T) [m]: how far the drift (and the end correction) moves the end point."""
-        return 0.5 * (self.v0 + self.v1) * self.duration + self.correction
+        """D(T) [m]: how far the drift (and the end corrections) moves the end point."""
+        late = sum((r for r, _ in self.late_corrections), np.zeros(3))
+        return 0.5 * (self.v0 + self.v1) * self.duration + self.correction + late
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
@@ -250,7 +275,13 @@ class PathTrajectory(Trajectory):
         Xd = d1 * v_
         Xdd = d1 * a_ + d2 * v_**2
         Xddd = d1 * j_ + 3 * d2 * v_ * a_ + d3 * v_**3
-        if np.any(self.v0) or np.any(self.v1) or np.any(self.correction):
+        if (
+            np.any(self.v0)
+            or np.any(self.v1)
+            or np.any(self.correction)
+            or np.any(self.start_correction)
+            or self.late_corrections
+        ):
             T = max(self.duration, 1e-12)
             u = (t / T)[:, None]
             b, B, db, ddb = _smoothstep(u)
@@ -259,13 +290,28 @@ class PathTrajectory(Trajectory):
             Xd[:, :3] += self.v0 + dv * b
             Xdd[:, :3] += dv * db / T
             Xddd[:, :3] += dv * ddb / T**2
-            if np.any(self.correction):
-                # a residual offset r blended in with b(u): zero speed and acceleration at both
-                # ends, so it moves the end point by r and nothing else at the ends
-                r = self.correction
+            # residual offsets r blended in with b(u_c), u_c running from 0 at t0 to 1 at the
+            # end: zero speed and acceleration at both ends of the blend, so each moves the end
+            # point by r and nothing before its t0 (the drift residual: t0 = 0; re-targets: later)
+            for r, t0 in ((self.correction, 0.0), *self.late_corrections):
+                if not np.any(r):
+                    continue
+                t0 = min(max(t0, 0.0), self.duration)
+                Tc = max(T - t0, 1e-12)
+                uc = np.clip((t - t0) / Tc, 0.0, 1.0)[:, None]
+                bc, _, dbc, ddbc = _smoothstep(uc)
+                dddbc = np.where(t[:, None] < t0, 0.0, 60 * (1 - 6 * uc + 6 * uc * uc))
+                X[:, :3] += r * bc
+                Xd[:, :3] += r * dbc / Tc
+                Xdd[:, :3] += r * ddbc / Tc**2
+                Xddd[:, :3] += r * dddbc / Tc**3
+            if np.any(self.start_correction):
+                # an offset c at the start blended out with 1 - b(u): the motion begins c away
+                # from P(0) + D(0) (with the same velocity and acceleration) and ends unchanged
+                c = self.start_correction
                 dddb = 60 * (1 - 6 * u + 6 * u * u)
-                X[:, :3] += r * b
-                Xd[:, :3] += r * db / T
-                Xdd[:, :3] += r * ddb / T**2
-                Xddd[:, :3] += r * dddb / T**3
+                X[:, :3] += c * (1 - b)
+                Xd[:, :3] -= c * db / T
+                Xdd[:, :3] -= c * ddb / T**2
+                Xddd[:, :3] -= c * dddb / T**3
         return CartesianSamples(t, X, Xd, Xdd, Xddd)

@@ -16,6 +16,7 @@ while it works.
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -126,6 +127,8 @@ PARAMS = {
     "pipeline": 3,
     "send_margin": 0.12,
     "start_tolerance": 0.002,
+    "retarget_min": 2e-4,
+    "retarget_max": 5e-3,
     "diagnostics_rate": 1.0,
 }
 
@@ -178,13 +181,20 @@ class PlannerNode(Node):
             send_margin=float(p["send_margin"]),
             min_confidence=float(p["min_confidence"]),
             min_frames=int(p["min_frames"]),
+            retarget_min=float(p["retarget_min"]),
+            retarget_max=float(p["retarget_max"]),
         )
         self.start_tolerance = float(p["start_tolerance"])
         self.core = PickPlanner(self.robot, self.config, self.dyn)
         self.core.recovering = True  # cycles start at the place station: go there first
         self.core.cycles.move_estimate(np.zeros(3))  # the duration table, before any request
         self.lock = threading.Lock()
-        self.goals: dict[str, object] = {}  # track id -> goal handle
+        self.goals: dict[str, object] = {}  # track id -> goal handle (the newest goal's)
+        # a track's goals are numbered (a re-target sends a new goal for the same slot): the
+        # newest number sent, and the goal a pending re-target replaces (number, handle)
+        self.gen: dict[str, int] = {}
+        self._goal_numbers = itertools.count()
+        self.replaced: dict[str, tuple[int, object]] = {}
         self.picked_times: list[float] = []
         self.late_starts = 0
         self.leads: list[float] = []  # how long before its start each cycle was sent [s]
@@ -313,6 +323,9 @@ class PlannerNode(Node):
             self._recover()
             return
         if c is None:
+            if ready:
+                self._retarget()
+                self._publish_events()
             return
         for track in c.tracks:
             try:
@@ -333,7 +346,31 @@ class PlannerNode(Node):
             if ok:
                 self._send(plan)
             break
+        self._retarget()
         self._publish_events()
+
+    def _retarget(self) -> None:
+        """Re-aim one cycle with the driver at its object's fresher prediction, if one moved."""
+        with self.lock:
+            cand = self.core.retarget_candidate(self.now())
+        if cand is None:
+            return
+        plan, track, belt, blend_from = cand
+        try:
+            new = self.core.cycles.retarget(plan, track, belt, blend_from)
+        except InterceptionError as err:
+            with self.lock:
+                self.core.retarget_counts[plan.track_id] += 1  # not again and again
+            self.get_logger().info(f"cycle for {plan.track_id!r} not re-targeted: {err}")
+            return
+        old = self.goals.get(plan.track_id)
+        if old is None:
+            return  # its goal is not accepted yet: a refusal of the re-target could not tell
+        with self.lock:
+            ok = self.core.retargeted(self.now(), plan, new)
+        if ok:
+            self.replaced[plan.track_id] = (self.gen.get(plan.track_id, 0), old)
+            self._send(new)
 
     def _send(self, plan: CyclePlan) -> None:
         goal = ExecuteTrajectory.Goal()
@@ -349,15 +386,29 @@ class PlannerNode(Node):
         self.get_logger().debug(f"cycle {plan.track_id}: sent {lead * 1e3:.0f} ms ahead")
         self.leads.append(lead)
         sent = time.monotonic()
+        gen = next(self._goal_numbers)  # increasing over the node's life, never reused
+        self.gen[plan.track_id] = gen
         fut = self.action.send_goal_async(goal)
         fut.add_done_callback(
-            lambda f, tid=plan.track_id, t0=sent: self._on_goal_response(tid, f, t0)
+            lambda f, tid=plan.track_id, t0=sent, g=gen: self._on_goal_response(tid, f, t0, g)
         )
 
-    def _on_goal_response(self, track_id: str, fut, sent: float) -> None:
+    def _retarget_refused(self, track_id: str, why: str) -> None:
+        """The re-targeted goal was refused: the goal it was to replace runs on."""
+        with self.lock:
+            self.core.retarget_answer(track_id, False)
+        prev = self.replaced.pop(track_id, None)
+        if prev is not None:
+            self.gen[track_id], self.goals[track_id] = prev
+        self.get_logger().warning(f"re-target of {track_id!r} refused ({why}): the cycle runs on")
+
+    def _on_goal_response(self, track_id: str, fut, sent: float, gen: int) -> None:
         handle = fut.result()
         with self.lock:
             self.core.answer_times.append(time.monotonic() - sent)
+        if not handle.accepted and track_id in self.replaced:
+            self._retarget_refused(track_id, "goal rejected")
+            return
         if not handle.accepted:
             with self.lock:
                 self.core.finished(self.now(), track_id, False, "the driver rejected the goal")
@@ -366,17 +417,36 @@ class PlannerNode(Node):
             return
         self.goals[track_id] = handle
         handle.get_result_async().add_done_callback(
-            lambda f, tid=track_id: self._on_result(tid, f)
+            lambda f, tid=track_id, g=gen: self._on_result(tid, f, g)
         )
 
-    def _on_result(self, track_id: str, fut) -> None:
-        self.goals.pop(track_id, None)
+    def _on_result(self, track_id: str, fut, gen: int = 0) -> None:
         res = fut.result().result
+        never_started = res.actual_start.sec == 0 and res.actual_start.nanosec == 0
+        if gen < self.gen.get(track_id, gen) and res.error_code == ResultCode.PREEMPTED:
+            # an older goal of this slot, replaced by its re-target: the newer one runs
+            with self.lock:
+                self.core.retarget_answer(track_id, True)
+            self.replaced.pop(track_id, None)
+            return
+        if (
+            track_id in self.replaced
+            and gen == self.gen.get(track_id)
+            and res.error_code != ResultCode.SUCCESSFUL
+            and never_started
+        ):
+            # the loop refused the re-target before it ran (the goal it replaces runs on)
+            self._retarget_refused(
+                track_id, f"{ResultCode(res.error_code).name}: {res.error_string}"
+            )
+            return
+        self.goals.pop(track_id, None)
+        self.gen.pop(track_id, None)
+        self.replaced.pop(track_id, None)
         ok = res.error_code == ResultCode.SUCCESSFUL
         # refused before it started (late start, a limit the driver's own check found): the
         # robot did not move, the chain behind it holds, the object is planned again; a
         # discontinuous start means the robot is not where the chain expects it: recovery
-        never_started = res.actual_start.sec == 0 and res.actual_start.nanosec == 0
         late = not ok and never_started and res.error_code != ResultCode.DISCONTINUOUS_START
         reason = "" if ok else f"{ResultCode(res.error_code).name}: {res.error_string}"
         now = self.now()
@@ -561,6 +631,10 @@ class PlannerNode(Node):
                 "balanced": str(core.ledger.balanced(core.pending())),
                 "recovering": str(core.recovering),
                 "late_starts": str(self.late_starts),
+                "retargets": str(core.retargets),
+                "retarget_mm_max": f"{max(core.retarget_shifts) * 1e3:.2f}"
+                if core.retarget_shifts
+                else "0",
                 "send_margin_ms": f"{core.margin() * 1e3:.0f}",
                 "sent_ahead_ms_min": f"{min(self.leads[-100:]) * 1e3:.0f}"
                 if self.leads

@@ -231,3 +231,70 @@ def test_a_belt_that_starts_is_predicted_with_its_new_speed_at_once() -> None:
     for k in range(30):
         blind.update(100.0 + 0.01 * k, V * 0.01 * k, math.nan, True)
     assert blind.velocity()[0] == pytest.approx(V, abs=1e-9)
+
+
+# ---- re-targeting ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("running", [False, True])
+def test_a_retarget_meets_the_fresher_prediction_on_the_same_schedule(dyn, running) -> None:
+    """A fresher detection 1.5 mm off the planned object: the re-targeted cycle is the same
+    motion until the blend starts, then meets the new prediction through the whole dwell,
+    starts, picks and ends at the same times, at rest at the place station."""
+    belt = running_belt()
+    tracker = Tracker(belt)
+    track, _ = tracker.update(det("a", 100.25, -0.60, belt_pos=0.125, yaw=0.3))
+    cp = CyclePlanner(dyn.config, CycleConfig(), dyn)
+    plan = cp.plan(track, belt, belt.check(100.29), 100.5)
+    # 20 frames later the tracker reports it 4.5 mm further along and 1.5 mm across: the mean
+    # of 21 detections moves by about 4.3 / 1.4 mm
+    for k in range(1, 21):
+        t = 100.25 + 0.01 * k
+        tracker.update(
+            det(
+                "a",
+                t,
+                -0.60 + V * 0.01 * k + 4.5e-3,
+                y=0.05 + 1.5e-3,
+                belt_pos=0.125 + V * 0.01 * k,
+                yaw=0.3,
+            )
+        )
+    predicted = track.position(belt, plan.t_pick)
+    shift = np.linalg.norm(predicted - plan.pick_position)
+    assert 2e-3 < shift < 5e-3
+    blend_from = plan.t_start + (0.05 if running else 0.0)
+    new = cp.retarget(plan, track, belt, blend_from)
+    assert (new.t_start, new.t_pick, new.duration) == (plan.t_start, plan.t_pick, plan.duration)
+    assert new.samples.t.size == plan.samples.t.size
+    # the same motion before the blend (what the driver already runs)
+    before = plan.samples.t <= max(blend_from - plan.t_start, 0.0) + 1e-9
+    assert before.sum() == (51 if running else 1)
+    assert np.abs(new.samples.q[before] - plan.samples.q[before]).max() < 1e-12
+    # on the new prediction through the dwell (0.1 ms steps)
+    t = np.linspace(plan.t_pick, plan.t_pick + cp.config.dwell, 301)
+    c = new.trajectory.cartesian(t - new.t_start)
+    obj = np.array([track.position(belt, ti) for ti in t])
+    assert np.abs(c.X[:, :3] - obj).max() < 2e-5
+    assert np.linalg.norm(new.pick_position - predicted) < 1e-9
+    # continuous pieces, at rest at the place station at the end, joint speeds that are the
+    # derivative of the joint positions (central differences)
+    assert new.trajectory.junction_gaps().max() < 1e-6
+    assert np.abs(new.samples.X[-1, :3] - cp.place[:3]).max() < 2e-5
+    assert np.abs(new.samples.qd[-1]).max() < 1e-6
+    h = 1e-5
+    tk = np.clip(new.samples.t[::5], h, new.duration - h)
+    qp = new.trajectory.sample_at(tk + h).q
+    qm = new.trajectory.sample_at(tk - h).q
+    qd = new.trajectory.sample_at(tk).qd
+    assert np.abs((qp - qm) / (2 * h) - qd).max() < 1e-3 * max(1.0, np.abs(qd).max())
+
+
+def test_a_retarget_too_close_to_the_grasp_is_refused(dyn) -> None:
+    belt = running_belt()
+    track, _ = Tracker(belt).update(det("a", 100.25, -0.60, belt_pos=0.125))
+    cp = CyclePlanner(dyn.config, CycleConfig(), dyn)
+    plan = cp.plan(track, belt, belt.check(100.29), 100.5)
+    with pytest.raises(InterceptionError, match="too close") as e:
+        cp.retarget(plan, track, belt, plan.t_pick - 0.03)
+    assert e.value.code is InterceptCode.LATE

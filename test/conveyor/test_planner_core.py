@@ -142,3 +142,135 @@ def test_bad_requests_are_refused_with_code_and_reason(dyn, change, code, words)
     dup, reason, _ = pp.request(0.3, Detection(**base), None, True)
     assert dup is RequestCode.DUPLICATE
     assert pp.ledger.balanced(pp.pending())
+
+
+def _one_cycle_sent(dyn, offset: float, frames: int = 4):
+    """A planner with one cycle sent for object "a", then ``frames`` fresher detections that
+    put it ``offset`` [m] further along the belt than the first ten did."""
+    pp = PickPlanner(dyn.config, PlannerConfig(), dyn)
+    t = 0.0
+    for k in range(30):
+        t = 0.01 * k
+        pp.on_belt(t, V * t, V, True)
+    for k in range(10):
+        t = 0.3 + 0.033 * k
+        pp.on_belt(t, V * t, V, True)
+        pp.on_detection(
+            t, Detection("a", "box", t, (-0.78 + V * 0.033 * k, 0.05, -0.70), 0.2, V * t)
+        )
+    plan = pp.plan_next(t, driver_ready=True)
+    assert plan is not None
+    assert pp.sent(t, plan)
+    for k in range(10, 10 + frames):
+        t = 0.3 + 0.033 * k
+        pp.on_belt(t, V * t, V, True)
+        x = -0.78 + V * 0.033 * k + offset
+        pp.on_detection(t, Detection("a", "box", t, (x, 0.05, -0.70), 0.2, V * t))
+    return pp, plan, t
+
+
+def test_a_fresher_prediction_re_targets_the_cycle_sent_and_a_refusal_restores_it(dyn) -> None:
+    pp, plan, now = _one_cycle_sent(dyn, offset=3e-3)  # the mean of 14 moves by ~0.9 mm
+    cand = pp.retarget_candidate(now)
+    assert cand is not None
+    old, track, belt, blend_from = cand
+    assert old is plan
+    new = pp.cycles.retarget(old, track, belt, blend_from)
+    assert pp.retargeted(now, old, new)
+    ev = [e for e in pp.take_events() if e.reason.startswith("re-targeted")]
+    assert len(ev) == 1
+    assert ev[0].state is State.ACCEPTED
+    assert pp.in_flight == [new]
+    assert pp.entries["a"].plan is new
+    assert pp.retarget_candidate(now) is None  # pending: not twice
+    pp.retarget_answer("a", taken=False)  # the driver refused it: the first cycle runs on
+    assert pp.in_flight[0] is plan
+    assert pp.entries["a"].plan is plan
+    assert pp.retargets == 0
+    cand = pp.retarget_candidate(now)  # still off: tried again
+    assert cand is not None
+    new = pp.cycles.retarget(*cand)
+    assert pp.retargeted(now, plan, new)
+    pp.retarget_answer("a", taken=True)
+    assert pp.retargets == 1
+    assert pp.retarget_shifts[0] == pytest.approx(
+        np.linalg.norm(new.pick_position - plan.pick_position)
+    )
+    assert 0.6e-3 < pp.retarget_shifts[0] < 1.2e-3
+    assert pp.retarget_candidate(now) is None  # on target now
+    pp.finished(new.t_end, "a", True, "")
+    assert pp.ledger.outcomes[State.PICKED] == 1
+    assert pp.ledger.balanced(pp.pending())
+
+
+@pytest.mark.parametrize(
+    ("offset", "why"), [(1e-4, "below retarget_min"), (20e-3, "beyond retarget_max")]
+)
+def test_a_prediction_that_hardly_moved_or_moved_too_far_is_not_re_targeted(
+    dyn, offset, why
+) -> None:
+    pp, _, now = _one_cycle_sent(dyn, offset=offset)
+    assert pp.retarget_candidate(now) is None, why
+
+
+def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
+    """150 ppm at 0.5 m/s; at t = 4 s the belt speeds up by 1.6 % (the camera and the belt
+    state report the truth). Every cycle runs as planned (no driver); each picked object's
+    error is |planned grasp point - true object position at the pick time| [m]."""
+    rng = np.random.default_rng(3)
+    cfg = PlannerConfig(retarget_max=15e-3 if retarget else 0.0)
+    pp = PickPlanner(dyn.config, cfg, dyn)
+    gap, t_step, v1 = 0.4, 4.0, 0.508
+    arrivals = [(k * gap, rng.uniform(-0.12, 0.12), rng.uniform(-3, 3)) for k in range(20)]
+
+    def travel(t: float) -> float:
+        return V * t if t < t_step else V * t_step + v1 * (t - t_step)
+
+    t, dt, sent, err = 0.0, 0.01, [], {}
+    while t < 11.0:
+        v = V if t < t_step else v1
+        pp.on_belt(t, travel(t), v, True)
+        for k, (ta, y, yaw) in enumerate(arrivals):
+            x = -0.85 + travel(t) - travel(ta)
+            if t >= ta and -0.80 <= x <= -0.55 and round(t / dt) % 3 == 0:
+                pp.on_detection(t, Detection(f"o{k}", "box", t, (x, y, -0.70), yaw, travel(t)))
+        for plan in [p for p in sent if p.t_end <= t]:
+            sent.remove(plan)
+            final = next(c for c in pp.in_flight if c.track_id == plan.track_id)
+            k = int(plan.track_id[1:])
+            true_x = -0.85 + travel(final.t_pick) - travel(arrivals[k][0])
+            err[plan.track_id] = float(
+                np.hypot(final.pick_position[0] - true_x, final.pick_position[1] - arrivals[k][1])
+            )
+            pp.finished(t, plan.track_id, True, "")
+        if t > 0.5:
+            plan = pp.plan_next(t, driver_ready=True)
+            if plan is not None and pp.sent(t, plan):
+                sent.append(plan)
+            cand = pp.retarget_candidate(t)
+            if cand is not None:
+                new = pp.cycles.retarget(*cand)
+                assert pp.retargeted(t, cand[0], new)
+                pp.retarget_answer(new.track_id, taken=True)
+        t += dt
+    return err, pp.retargets
+
+
+def test_re_targeting_removes_the_error_of_a_belt_speed_change(dyn) -> None:
+    """The same belt step with and without re-targeting: without, the cycles planned on the
+    old speed miss their objects by millimetres; with, only those already too close to their
+    start (within send_margin + the blend) keep an error."""
+    off, n_off = _belt_step_run(dyn, retarget=False)
+    on, n_on = _belt_step_run(dyn, retarget=True)
+    worst_off = sorted(off.values())[-3:]
+    worst_on = sorted(on.values())[-3:]
+    print(
+        f"worst [mm]: without {np.round(worst_off, 4) * 1e3}, with {np.round(worst_on, 4) * 1e3}"
+    )
+    assert n_off == 0
+    assert n_on >= 2
+    assert set(on) == set(off)  # the same objects picked (14 of 20 at 150 ppm here)
+    assert len(on) >= 12
+    assert sum(e > 1e-3 for e in off.values()) >= 2  # the step is worth correcting
+    assert worst_off[-1] > 5e-3  # beyond the grasp tolerance
+    assert max(on.values()) < 1e-4

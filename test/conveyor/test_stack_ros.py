@@ -18,8 +18,9 @@ from par4_planner.ros.qos import EVENTS_QOS
 FINAL = {"picked", "missed", "rejected", "aborted"}
 
 
-def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
+def stack_params(tmp_path, fidelity: str, sim: dict, planner: dict | None = None) -> str:
     data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    data["par4_planner"]["ros__parameters"].update(planner or {})
     d = data["par4_driver"]["ros__parameters"]
     d["auto_start"] = True
     d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)
@@ -44,8 +45,8 @@ def set_param(node, target: str, name: str, value: float) -> None:
 def stack(ros_process, ros_node, spin, tmp_path):
     made = []
 
-    def start(fidelity: str = "ideal", **sim):
-        pf = stack_params(tmp_path, fidelity, sim)
+    def start(fidelity: str = "ideal", planner_params: dict | None = None, **sim):
+        pf = stack_params(tmp_path, fidelity, sim, planner_params)
         drv = ros_process("driver", params_file=pf, ready=r"active: control loop running")
         planner = ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
         node = ros_node("stack_test")
@@ -129,6 +130,39 @@ def test_the_stack_picks_the_belt_and_the_ledger_agrees_with_the_world(stack) ->
     assert np.percentile(err, 50) <= 0.5e-3
     assert np.percentile(err, 99) <= 1.0e-3
     assert planner.proc.poll() is None
+
+
+def test_a_belt_speed_change_re_targets_the_cycles_sent(stack) -> None:
+    """The belt speeds up by 1.6 % while cycles planned on the old speed are with the driver:
+    their objects arrive 2-6 mm further on. The planner re-aims those that have not started
+    (the driver replaces each in its slot of the chain): every object is placed, none is off
+    by more than 4 mm (5 mm fails the grasp), the re-targeted ones by at most 1 mm, and the
+    chain never breaks (no cycle replaced by another's). That re-targeting is
+    what removes the error is shown without ROS (test_planner_core: the same step, with and
+    without)."""
+    n_objects = 20
+    node, events, outcomes, _, _ = stack(
+        "ideal",
+        planner_params={"retarget_max": 15e-3, "pipeline": 4},  # cycles further ahead
+        arrival_rate=150.0,  # the robot is busy: cycles are planned further ahead
+        max_objects=n_objects,
+    )
+    wait_until(lambda: len(outcomes) >= 4, 40, "the first verdicts")
+    set_param(node, "par4_conveyor_sim", "belt_speed", 0.508)
+    wait_until(lambda: len(outcomes) >= n_objects, 60, f"the world's verdict on {n_objects}")
+    time.sleep(0.5)
+    world = {o.object_id: o for o in outcomes}
+    moved = {e.object_id for e in events if e.reason.startswith("re-targeted")}
+    err = {oid: o.interception_error * 1e3 for oid, o in world.items()}
+    print(f"re-targeted {sorted(moved)}; error [mm] {dict(sorted(err.items()))}")
+    assert moved
+    placed = {oid for oid, o in world.items() if o.outcome_name == "placed"}
+    # as in the test above: this loaded machine may cost one object (a late joint state)
+    assert len(placed) >= n_objects - 1, [(o, w.outcome_name, w.reason) for o, w in world.items()]
+    assert max(err[oid] for oid in placed) <= 4.0
+    assert max(err[oid] for oid in moved & placed) <= 1.0
+    # a re-target replaced its own slot only, never the cycles queued after it
+    assert "replaced by a newer queued goal" not in node.driver.output
 
 
 def test_bad_requests_get_their_code_and_the_node_keeps_serving(stack) -> None:

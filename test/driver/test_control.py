@@ -420,7 +420,8 @@ def test_a_replan_of_a_queued_slot_replaces_that_goal_only(dyn) -> None:
     cycle): it replaces that goal only; the chain after it stays and runs."""
     ctl, go, back, log, t, start = _at_pick(dyn)
     goals, starts = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
-    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[2]), t)
+    # stamped 3 µs off (the node maps each goal's ROS stamp with an offset read anew)
+    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[2] + 3e-6), t)
     assert goals[2].status is GoalStatus.PREEMPTED
     assert "same slot" in goals[2].message
     assert ctl.queue == [goals[1], newer, goals[3]]
@@ -436,14 +437,41 @@ def test_a_replan_of_a_queued_slot_replaces_that_goal_only(dyn) -> None:
     assert log[k][1][0] - original == pytest.approx(2e-3, abs=1e-4)
 
 
-def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> None:
-    """The same for the goal that is running: it is spliced in at once (the correction fades
-    over the blend), keeps the running schedule, and the queued goals still follow."""
+def test_a_replan_of_the_active_goal_before_its_start_keeps_the_queue(dyn) -> None:
+    """The active goal still waiting for its start (an idle robot holds it active): its slot's
+    re-plan replaces it; the queued goals are not touched (they were all replaced before: a
+    same-stamp goal went to the queue and replaced every later one)."""
     ctl, go, back, log, t, start = _at_pick(dyn)
     goals, starts = _chain(ctl, go, back, start, 3, t)
+    assert ctl.goal is goals[0]
+    assert t < starts[0]
+    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[0] - 3e-6), t)
+    assert goals[0].status is GoalStatus.PREEMPTED
+    assert ctl.goal is newer
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, starts[2] + go.duration + 0.05, log)
+    done = [newer, goals[1], goals[2]]
+    assert [g.status for g in done] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in done]
+    assert newer.started_at == pytest.approx(starts[0])
+
+
+def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> None:
+    """The same for the goal that is running: it is spliced in at once (the correction fades
+    over the blend), keeps the running schedule, and the queued goals still follow. Its
+    outputs already due were switched by the goal it re-plans: not again (a vacuum closing
+    when the re-plan arrives, wherever the tool is then), the later ones at their time."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    ctl.cancel(ctl.goal, t)  # the first goal again, with outputs
+    ctl.queue.clear()
+    outs = [(0.1 * go.duration, "vacuum", True), (0.7 * go.duration, "vacuum", False)]
+    goals = [ctl.submit(plan_of(ctl, go.samples, start, outs), t)]
+    starts = [start, start + go.duration, start + go.duration + back.duration]
+    goals.append(ctl.submit(plan_of(ctl, back.samples, starts[1]), t))
+    goals.append(ctl.submit(plan_of(ctl, go.samples, starts[2]), t))
     t = run(ctl, t, starts[0] + 0.2 * go.duration, log)
+    assert [v for _, _, v in goals[0].fired] == [True]
     k0 = len(log)
-    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[0]), t)
+    newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[0] + 3e-6, outs), t)
     assert goals[0].status is GoalStatus.PREEMPTED
     assert ctl.goal is newer
     assert ctl.queue == goals[1:]
@@ -452,6 +480,7 @@ def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> 
     done = [newer, goals[1], goals[2]]
     assert [g.status for g in done] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in done]
     assert goals[1].started_at == pytest.approx(starts[1])
+    assert [(round(tf / go.duration, 2), v) for tf, _, v in newer.fired] == [(0.7, False)]
     # no jump at the splice: each step is within the speed the set-point has
     q = np.array([e[1] for e in log[k0 - 5 : k0 + 100]])
     qd = np.array([e[2] for e in log[k0 - 5 : k0 + 100]])
