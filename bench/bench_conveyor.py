@@ -358,8 +358,9 @@ def main() -> int:
                         print("  ", rows[-1], flush=True)
     finally:
         lis.close()
+    name = "bench_conveyor" if args.belt_speed == 0.5 else f"bench_conveyor_{args.belt_speed:g}mps"
     report(
-        "bench_conveyor",
+        name,
         [
             "arrivals",
             "mock",
