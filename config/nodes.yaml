@@ -23,7 +23,9 @@ par4_driver:
                                      # for its end (schedule slips) instead of preempting it [s]
     queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
                                      # ahead); a goal replaces the queued ones starting at or
-                                     # after it; beyond this many, INVALID_GOAL (queue full);
+                                     # after it (one for the same slot: same stamp within half a
+                                     # period, duration and end, replaces that one only);
+                                     # beyond this many, INVALID_GOAL (queue full);
                                      # at most 5 (each goal in flight holds an executor thread)
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
