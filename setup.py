@@ -31,11 +31,14 @@ setup(
             "driver = par4_driver.ros.nodes.driver:main",
             "state = par4_driver.ros.nodes.state:main",
             "demo = par4_planner.tools.demo:main",
+            "adept_demo = par4_planner.tools.adept_demo:main",
             "planner = par4_planner.ros.planner_node:main",
             "conveyor_sim = par4_planner.ros.conveyor_sim:main",
             "bringup = par4_planner.tools.bringup:main",
             "record = par4_planner.ros.record:main",
             "replay = par4_planner.ros.replay:main",
+            "report = par4_planner.report.__main__:main",
+            "foxglove = par4_planner.ros.foxglove_bridge:main",
         ],
         # Hardware plugins: name -> class implementing par4_driver.hardware.HardwareInterface.
         "par4_driver.hardware": [

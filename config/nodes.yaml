@@ -23,7 +23,9 @@ par4_driver:
                                      # for its end (schedule slips) instead of preempting it [s]
     queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
                                      # ahead); a goal replaces the queued ones starting at or
-                                     # after it; beyond this many, INVALID_GOAL (queue full);
+                                     # after it (one for the same slot: same stamp within half a
+                                     # period, duration and end, replaces that one only);
+                                     # beyond this many, INVALID_GOAL (queue full);
                                      # at most 5 (each goal in flight holds an executor thread)
     following_error_limit: 0.1       # watchdog: stop + fault beyond this error [rad]
     max_period: 0.02                 # watchdog: a loop period longer than this stops the robot [s]
@@ -66,6 +68,9 @@ par4_planner:
     law: time_optimal                # adaptive (the thesis's, §4.1.3.2) | time_optimal | sine_ramp
     a_max: 150.0                     # Cartesian acceleration bound incl. centripetal [m/s^2]
     j_max: 100000.0                  # path jerk bound [m/s^3] (time-optimal law)
+    topp_step: 0.004                 # time-optimal law's grid step along the path [m]: 2x coarser
+                                     # than plan_cycle's 0.002: planning -25 %, cycles +0.7 %
+                                     # cycle time (bench_conveyor --planning); limits hold either way
     rise: 0.02                       # h1: vertical straight before each corner [m]
     corner: 0.025                    # h2: clothoid corner size [m]
     dwell: 0.03                      # grasp dwell: the tool moves with the object [s]
@@ -93,6 +98,11 @@ par4_planner:
                                      # (the driver validates it first: 20-100 ms here)
     start_tolerance: 0.002           # the driver may start a cycle this late at most [s]; later it
                                      # refuses it (LATE_START) and the object is planned again
+    retarget_min: 0.0002             # a cycle sent whose object's predicted grasp point moved by
+    retarget_max: 0.005              #   this much or more, up to retarget_max [m] (a fresher
+                                     #   detection, a new belt speed), is re-aimed and sent again
+                                     #   for the same slot (the driver replaces or splices it; it
+                                     #   blends in from send_margin on); retarget_max 0 = never
     diagnostics_rate: 1.0            # [Hz]
 par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt, encoder, camera and
   ros__parameters:                   # the judge of every pick (conveyor_sim/outcomes)

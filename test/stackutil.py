@@ -13,10 +13,12 @@ from rosutil import REPO
 FINAL = {"picked", "missed", "rejected", "aborted"}
 
 
-def stack_params(tmp_path, fidelity: str, sim: dict) -> str:
+def stack_params(tmp_path, fidelity: str, sim: dict, planner: dict | None = None) -> str:
     """config/nodes.yaml for a test stack: the driver started and tolerant of this loaded
-    machine's stalls, the mock at ``fidelity``, the world with ``sim`` on top."""
+    machine's stalls, the mock at ``fidelity``, the world with ``sim`` and the planner with
+    ``planner`` on top."""
     data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    data["par4_planner"]["ros__parameters"].update(planner or {})
     d = data["par4_driver"]["ros__parameters"]
     d["auto_start"] = True
     d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)

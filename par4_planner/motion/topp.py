@@ -301,13 +301,26 @@ class PathConstraints:
         )
         return out.with_torque_cap()
 
-    def ratios(self, s: F64, v: F64, a: F64, j: F64, path: CompositePath) -> dict[str, F64]:
+    def ratios(
+        self,
+        s: F64,
+        v: F64,
+        a: F64,
+        j: F64,
+        path: CompositePath,
+        *,
+        kinematic_first: bool = False,
+    ) -> dict[str, F64]:
         """Each constraint's use at samples (s, v, a, j) as a fraction of its limit (1 = at it).
 
         The Cartesian acceleration uses the exact path derivatives at s (curvature peaks fall
         between grid nodes); torques and joint accelerations come from the same IGM, joint
         motion and dynamic model as the resolved trajectory (interpolated from the node rows
         when the constraints carry no model); the joint-speed use is interpolated.
+
+        ``kinematic_first``: when the Cartesian acceleration, joint speed or path jerk already
+        exceeds its limit, the torque and joint-acceleration uses are not computed (returned
+        as NaN): the profile is refused anyway, and the dynamic model is most of the cost.
         """
 
         def interp(arr: F64) -> F64:
@@ -318,6 +331,16 @@ class PathConstraints:
         e = path.evaluate(s)
         v2 = v * v
         acc = e.dp * a[:, None] + e.ddp * v2[:, None]
+        kinematic = {
+            "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
+            "joint speed": v * interp(self.q_speed_per_v),
+            "path jerk": np.abs(j) / self.j_max,
+        }
+        if kinematic_first and max(float(r.max()) for r in kinematic.values()) > (
+            1.0 + LIMIT_TOLERANCE
+        ):
+            nan = np.full(s.shape, np.nan)
+            return {**kinematic, "torque": nan, "joint acceleration": nan}
         if self.dyn is None:
             rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
             rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
@@ -331,11 +354,11 @@ class PathConstraints:
             rows = np.hstack([tau, qdd])
         rows = np.abs(rows) / interp(self.rows_lim)
         return {
-            "cartesian acceleration": np.linalg.norm(acc, axis=1) / self.a_max,
+            "cartesian acceleration": kinematic["cartesian acceleration"],
             "torque": rows[:, :4].max(axis=1),
             "joint acceleration": rows[:, 4:].max(axis=1),
-            "joint speed": v * interp(self.q_speed_per_v),
-            "path jerk": np.abs(j) / self.j_max,
+            "joint speed": kinematic["joint speed"],
+            "path jerk": kinematic["path jerk"],
         }
 
     def use_profile(self, law: TimeLaw, path: CompositePath) -> tuple[F64, F64]:
@@ -343,7 +366,9 @@ class PathConstraints:
         s, ratios = self.use_by_constraint(law, path)
         return s, np.max(np.stack(list(ratios.values())), axis=0)
 
-    def use_by_constraint(self, law: TimeLaw, path: CompositePath) -> tuple[F64, dict[str, F64]]:
+    def use_by_constraint(
+        self, law: TimeLaw, path: CompositePath, *, kinematic_first: bool = False
+    ) -> tuple[F64, dict[str, F64]]:
         """(s, each constraint's use as in ``ratios``) at every break and mid-piece of ``law``.
 
         Laws without breaks (``t``) are checked every 0.2 ms (at least 600 times).
@@ -353,7 +378,7 @@ class PathConstraints:
         else:
             t = np.linspace(0.0, law.duration, max(601, math.ceil(law.duration / 2e-4) + 1))
         s, v, a, j = law.evaluate(t)
-        return s, self.ratios(s, v, a, j, path)
+        return s, self.ratios(s, v, a, j, path, kinematic_first=kinematic_first)
 
     def with_torque_cap(self) -> PathConstraints:
         """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
@@ -370,14 +395,44 @@ class PathConstraints:
                 f"time-optimal law: infeasible at rest at s = {self.s[k]:.4f} m (gravity "
                 "torque beyond the limit?)"
             )
-        # v_cap ≤ √(a_max S) (a few m/s): 2⁻²² of it is well below 1e-5 m/s
-        for _ in range(22):
-            mid = 0.5 * (lo_v + hi_v)
-            l, h = self.accel_bounds(mid)
-            feas = l <= h
-            lo_v = np.where(feas, mid, lo_v)
-            hi_v = np.where(feas, hi_v, mid)
-        return replace(self, v_cap=np.where(ok, self.v_cap, lo_v))
+        # Only the nodes whose interval is empty at v_cap are searched (a few, at corners):
+        # each round evaluates K speeds per node in one vectorised call and keeps the bracket
+        # below the first infeasible one. v_cap ≤ √(a_max S) (a few m/s): after 3 rounds of
+        # K = 128 the bracket is 2⁻²¹ of it, well below 1e-5 m/s (as 22 bisection steps, in 3
+        # numpy calls instead of 22).
+        bad = np.flatnonzero(~ok)
+        K = 128
+        sub = self.at_nodes(np.repeat(bad, K))
+        lo_b, hi_b = lo_v[bad], hi_v[bad]
+        frac = np.arange(1, K + 1) / K  # the bracket's upper end is known infeasible
+        for _ in range(3):
+            grid = lo_b[:, None] + (hi_b - lo_b)[:, None] * frac[None, :]
+            l, h = sub.accel_bounds(grid.ravel())
+            feas = (l <= h).reshape(bad.size, K)
+            first_bad = np.where(feas.all(axis=1), K - 1, np.argmin(feas, axis=1))
+            rows = np.arange(bad.size)
+            hi_b = grid[rows, first_bad]
+            lo_b = np.where(first_bad > 0, grid[rows, np.maximum(first_bad - 1, 0)], lo_b)
+        v_cap = self.v_cap.copy()
+        v_cap[bad] = lo_b
+        return replace(self, v_cap=v_cap)
+
+    def at_nodes(self, idx: np.ndarray) -> PathConstraints:
+        """The constraints at the nodes ``idx`` only (for vectorised per-node work)."""
+        return replace(
+            self,
+            s=self.s[idx],
+            cart_alpha=self.cart_alpha[idx],
+            cart_beta=self.cart_beta[idx],
+            cart_gamma=self.cart_gamma[idx],
+            rows_A=self.rows_A[idx],
+            rows_B=self.rows_B[idx],
+            rows_F=self.rows_F[idx],
+            rows_C=self.rows_C[idx],
+            rows_lim=self.rows_lim[idx],
+            v_cap=self.v_cap[idx],
+            q_speed_per_v=self.q_speed_per_v[idx],
+        )
 
 
 def _box_filtered(tk: F64, s: F64, v: F64, acc: F64, width: float) -> CubicLaw:
@@ -593,6 +648,16 @@ def _local_factor(s: F64, s_chk: F64, ratio: F64, power: float, reach: int) -> F
     return minimum_filter1d(need, size=2 * reach + 1, mode="nearest")
 
 
+#: The first round caps the speed in curves at the centripetal limit of this fraction of a_max.
+#: The jerk filter averages the speed over T_j, so a profile that meets the curvature's speed
+#: limit exactly exceeds it after filtering (by 3-7 % of a_max at clothoid corners); the local
+#: lowering of the next round then slowed a wide stretch around each corner. Capped at 0.9 up
+#: front, one round usually holds and the laws are faster: the Adept one way 121.16 ms instead
+#: of 122.82 (2 mm grid), conveyor cycles 416.4 ms instead of 419.5 on average, half the
+#: forward/backward passes (bench_motion, bench_conveyor --planning).
+CURVE_PRECAP = 0.9
+
+
 def _solve_at(
     pc0: PathConstraints,
     path: CompositePath,
@@ -609,6 +674,10 @@ def _solve_at(
     # |s̈| ≤ a_max·fraction, so |s⃛| ≤ j_max (0.05 % margin against rounding at the bound)
     T_j = 2.0005 * pc.a_max / j_max
     cap = pc.v_cap.copy()
+    g_eff = np.maximum(pc.cart_gamma - pc.cart_beta**2 / pc.cart_alpha, 0.0)
+    with np.errstate(divide="ignore"):
+        v_curve = np.where(g_eff > 0, (CURVE_PRECAP * pc.a_max**2 / g_eff) ** 0.25, np.inf)
+    cap = np.minimum(cap, v_curve)
     worst = np.inf
     for _ in range(max_rounds):
         vb = pc.reversed().max_accel_pass(cap[::-1])[::-1]  # maximal deceleration
@@ -622,9 +691,12 @@ def _solve_at(
         acc = (v[1:] ** 2 - v[:-1] ** 2) / (2 * steps)  # constant on each interval
         tk = np.concatenate([[0.0], np.cumsum(2 * steps / vm)])
         law = _box_filtered(tk, s, v, acc, T_j)
-        s_chk, ratios = pc0.use_by_constraint(law, path)
+        # the dynamic uses are computed only once the kinematic ones hold (NaN until then:
+        # the round's corrections then come from the kinematic ones alone)
+        s_chk, ratios = pc0.use_by_constraint(law, path, kinematic_first=True)
         worst_name, worst = max(
-            ((k, float(r.max())) for k, r in ratios.items()), key=lambda kv: kv[1]
+            ((k, float(np.nanmax(r, initial=0.0))) for k, r in ratios.items()),
+            key=lambda kv: kv[1],
         )
         if worst <= 1.0 + LIMIT_TOLERANCE:
             return law
@@ -635,7 +707,7 @@ def _solve_at(
         #   there, which lowers s̈ and, where a row then bounds the speed, the speed cap;
         lim = pc.rows_lim
         for name, cols in (("torque", slice(0, 4)), ("joint acceleration", slice(4, 8))):
-            if ratios[name].max() > 1.0:
+            if np.nanmax(ratios[name], initial=0.0) > 1.0:
                 lim = lim.copy()
                 lim[:, cols] *= _local_factor(s, s_chk, ratios[name], 1.0, reach)[:, None]
         if lim is not pc.rows_lim:
