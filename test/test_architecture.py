@@ -52,6 +52,7 @@ ALLOWED: dict[str, set[str]] = {
         "par4_planner.motion",
         "par4_planner.ros",
         "par4_planner.bags",
+        "par4_planner.report",  # the demo writes its report
     },
 }
 SHARED = {"par4_driver.errors", "par4_driver", "par4_planner"}

@@ -2,10 +2,11 @@
 
 The messages are played in log-time order (the time the recorder received them): message i is
 due ``(t_i − t_0) / rate`` after the start of play, t_0 the first log time at or after the bag's
-start + ``start_offset``. A loop plays the same messages again one ``period`` later in bag time
-(the played span plus the median interval of its densest topic), with every stamp shifted by
-the periods before it, the object ids suffixed ``~<loop>`` and belt positions moved on by the
-belt travel of the loops before (``Rewrite``), so stamps keep increasing and ids never collide.
+start + ``start_offset``, up to t_0 + ``duration`` when one is given. A loop plays the same
+messages again one ``period`` later in bag time (the played span plus the median interval of its
+densest topic), with every stamp shifted by the periods before it, the object ids suffixed
+``~<loop>`` and belt positions moved on by the belt travel of the loops before (``Rewrite``), so
+stamps keep increasing and ids never collide.
 
 Stamps: by default (a stack on the wall clock) every stamp is shifted so that t_0 maps to the
 start of play (``now_ns``); the relative timing of the messages is kept as recorded, so with a
@@ -40,18 +41,23 @@ class PlayOptions:
         start_offset: skip this much of the bag's start [s of log time], >= 0.
         loop: play again and again.
         clock: keep the recorded stamps (for ``/clock``) instead of shifting them to now.
+        duration: play at most this much of the bag [s of log time] from the start offset
+            (0 = to its end).
     """
 
     rate: float = 1.0
     start_offset: float = 0.0
     loop: bool = False
     clock: bool = False
+    duration: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise ValueError(f"rate = {self.rate}: must be a finite factor > 0")
         if not (math.isfinite(self.start_offset) and self.start_offset >= 0):
             raise ValueError(f"start_offset = {self.start_offset} s: must be >= 0")
+        if not (math.isfinite(self.duration) and self.duration >= 0):
+            raise ValueError(f"duration = {self.duration} s: must be >= 0 (0 = to the end)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,7 +143,10 @@ class Playback:
         self.options = options
         if messages:
             begin = messages[0].log_time + round(options.start_offset * 1e9)
-            self.messages = [m for m in messages if m.log_time >= begin]
+            end = begin + round(options.duration * 1e9) if options.duration else None
+            self.messages = [
+                m for m in messages if m.log_time >= begin and (end is None or m.log_time < end)
+            ]
         else:
             self.messages = []
         self.t0 = self.messages[0].log_time if self.messages else 0

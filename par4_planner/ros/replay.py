@@ -1,11 +1,11 @@
 """The ``replay`` executable: plays a recorded bag's tracker and conveyor topics into the stack.
 
-``ros2 run par4_driver replay BAG [--topics T ...] [--rate R] [--start-offset S] [--loop]
-[--remap FROM:=TO ...] [--clock] [--delay S] [--wait-for-subscribers]``
+``ros2 run par4_driver replay BAG [--topics T ...] [--rate R] [--start-offset S] [--duration S]
+[--loop] [--remap FROM:=TO ...] [--clock] [--delay S] [--wait-for-subscribers]``
 
 Plays ``vision/objects``, ``conveyor/state`` and ``conveyor_sim/truth`` by default, with the
 recorded timing (log-time order, scaled by ``--rate``), from ``--start-offset`` seconds into
-the bag. Every stamp in the messages is shifted by one constant so that the first message played
+the bag, for ``--duration`` seconds of it (default: to its end). Every stamp in the messages is shifted by one constant so that the first message played
 is stamped as if captured now (the planner's latency compensation stays right); with
 ``--clock`` the stamps stay as recorded and the recorded time is published on ``/clock`` for a
 stack on sim time (``use_sim_time``). ``--loop`` plays it again and again with increasing
@@ -55,6 +55,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--topics", nargs="+", help="topics to play (default: tracker and conveyor)")
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (1)")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
+    p.add_argument(
+        "--duration", type=float, default=0.0, help="play at most S seconds of the bag (0: all)"
+    )
     p.add_argument("--loop", action="store_true", help="play again and again")
     p.add_argument(
         "--remap", action="append", default=[], metavar="FROM:=TO", help="publish FROM on TO"
@@ -68,7 +71,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     args = p.parse_args(argv)
     try:
-        args.options = PlayOptions(args.rate, args.start_offset, args.loop, args.clock)
+        args.options = PlayOptions(
+            args.rate, args.start_offset, args.loop, args.clock, args.duration
+        )
         args.topics = [normalise_topic(t) for t in (args.topics or DEFAULT_REPLAY_TOPICS)]
         remaps = {}
         for r in args.remap:
@@ -149,7 +154,7 @@ def main(args: list[str] | None = None) -> None:
         clock = node.create_publisher(Clock, "/clock", 10) if opts.clock else None
         counts = {name: 0 for name in topics}
         belt = belt_span(bag.typestore, messages, msgtypes)
-        span = PlayOptions(start_offset=opts.options.start_offset)
+        span = PlayOptions(start_offset=opts.options.start_offset, duration=opts.options.duration)
         first = Playback(messages, span, 0)
         print(
             f"replay ready: {len(first.messages)} messages on {', '.join(topics)} "
