@@ -5,14 +5,15 @@
 
 Plays ``vision/objects``, ``conveyor/state`` and ``conveyor_sim/truth`` by default, with the
 recorded timing (log-time order, scaled by ``--rate``), from ``--start-offset`` seconds into
-the bag, for ``--duration`` seconds of it (default: to its end). Every stamp in the messages is shifted by one constant so that the first message played
-is stamped as if captured now (the planner's latency compensation stays right); with
-``--clock`` the stamps stay as recorded and the recorded time is published on ``/clock`` for a
-stack on sim time (``use_sim_time``). ``--loop`` plays it again and again with increasing
-stamps, object ids suffixed ``~<loop>`` and the belt running on (see
-``par4_planner.bags.playback``). The publishers offer the recorded QoS (transient local for the
-truth). ``--delay`` (1 s) waits for discovery after creating the publishers, before the first
-message; ``--wait-for-subscribers`` then waits until every played topic has a subscriber.
+the bag, for ``--duration`` seconds of it (default: to its end). Every stamp in the messages is
+shifted by one constant so that the first message played is stamped as if captured now (the
+planner's latency compensation stays right); with ``--clock`` the stamps stay as recorded and
+the recorded time is published on ``/clock`` for a stack on sim time (``use_sim_time``).
+``--loop`` plays it again and again with increasing stamps, object ids suffixed ``~<loop>`` and
+the belt running on (see ``par4_planner.bags.playback``). The publishers offer the recorded QoS
+(transient local for the truth). ``--delay`` (1 s) waits for discovery after creating the
+publishers, before the first message; ``--wait-for-subscribers`` then waits until every played
+topic has a subscriber.
 
 A bag from elsewhere: its own type definitions are used; topics not chosen are listed and
 ignored, a type the running ROS does not have (or defines differently) is listed and skipped,
