@@ -1,26 +1,25 @@
 rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
-  custom_data:
-    par4.recorder: par4 record (rosbags)
+  custom_data: null
   duration:
-    nanoseconds: 67020860672
+    nanoseconds: 64410094350
   files:
   - duration:
-      nanoseconds: 67020860672
-    message_count: 8857
+      nanoseconds: 64410094350
+    message_count: 8524
     path: conveyor_150ppm.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797364043361951679
-  message_count: 8857
+      nanoseconds_since_epoch: 1797366521434244804
+  message_count: 8524
   relative_file_paths:
   - conveyor_150ppm.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797364043361951679
+    nanoseconds_since_epoch: 1797366521434244804
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2011
+  - message_count: 1932
     topic_metadata:
       name: /vision/objects
       offered_qos_profiles:
@@ -43,7 +42,7 @@ rosbag2_bagfile_information:
       type: par4_msgs/msg/TrackedObjectArray
       type_description_hash: 
         RIHS01_674b499e858d1c0baa9347567fdcad0c637dc3b485ff5002e38f1a3dfc4b7c36
-  - message_count: 6696
+  - message_count: 6442
     topic_metadata:
       name: /conveyor/state
       offered_qos_profiles:

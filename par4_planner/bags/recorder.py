@@ -28,7 +28,14 @@ from rosbags.typesys.store import Typestore
 from par4_planner.bags.errors import BagWriteError
 from par4_planner.bags.typestore import par4_typestore
 
-__all__ = ["DEFAULT_RECORD_TOPICS", "BagRecorder", "Storage", "TopicStats", "normalise_topic"]
+__all__ = [
+    "DEFAULT_RECORD_TOPICS",
+    "BagRecorder",
+    "Storage",
+    "TopicStats",
+    "copy_bag",
+    "normalise_topic",
+]
 
 #: What ``record`` records without ``--topics``.
 DEFAULT_RECORD_TOPICS = (
@@ -191,3 +198,38 @@ class BagRecorder:
         if self._writer is not None:
             writer, self._writer = self._writer, None
             writer.close()
+
+
+def copy_bag(src: Path, dst: Path, *, start_ns: int = 0, storage: Storage = Storage.MCAP) -> int:
+    """Copy the messages of bag ``src`` logged at or after ``start_ns`` [ns] into a new bag
+    ``dst``, with the same topics, type definitions and offered QoS; return how many.
+
+    Raises:
+        BagReadError: ``src`` cannot be read.
+        BagWriteError: ``dst`` exists or cannot be written.
+    """
+    from par4_planner.bags.reader import read_bag  # the reader imports this module's names
+
+    bag = read_bag(src)
+    assert bag.typestore is not None
+    if Path(dst).exists():
+        raise BagWriteError(f"output {dst} exists already")
+    writer = Writer(dst, version=9, storage_plugin=_PLUGINS[Storage(storage)])
+    writer.open()
+    conns = {
+        name: writer.add_connection(
+            name,
+            t.msgtype,
+            msgdef=t.msgdef,
+            rihs01=bag.typestore.hash_rihs01(t.msgtype),
+            offered_qos_profiles=list(t.offered_qos),
+        )
+        for name, t in bag.topics.items()
+    }
+    n = 0
+    for m in bag.messages:
+        if m.log_time >= start_ns:
+            writer.write(conns[m.topic], m.log_time, m.data)
+            n += 1
+    writer.close()
+    return n

@@ -8,7 +8,8 @@ on ``vision/objects``, ``conveyor/state`` and ``conveyor_sim/truth``, starts the
 recorder has them all (so the first object is recorded whole), lets the feeder run for
 ``--duration`` seconds and records until the last object has passed the world's end (every
 object of the bag can be judged), then stops both (the bag is closed cleanly). No robot is
-needed: the source topics do not depend on one. Run it from the repository root with a
+needed: the source topics do not depend on one. The bag is then trimmed to start 0.5 s before
+the belt does. Run it from the repository root with a
 ``ROS_DOMAIN_ID`` of your own (a second publisher on these topics would end up in the bag).
 """
 
@@ -27,9 +28,11 @@ from rcl_interfaces.srv import SetParameters
 
 from par4_driver.model.config import default_config_path
 from par4_planner.bags.reader import read_bag
+from par4_planner.bags.recorder import copy_bag
 from par4_planner.ros.processes import NodeProcess, installed_executable, start_node
 
 TOPICS = ("vision/objects", "conveyor/state", "conveyor_sim/truth")
+BELT = "par4_msgs/msg/ConveyorState"
 
 
 def world_params(directory: Path, ppm: float, duration: float) -> Path:
@@ -77,11 +80,12 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(args.output)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
+        raw = Path(tmp) / "raw"
         params = world_params(Path(tmp), args.ppm, args.duration)
         sim = start_node("conveyor_sim", params, r"conveyor_sim ready")
         rec = None
         try:
-            argv_rec = [str(installed_executable("record")), "-o", str(args.output)]
+            argv_rec = [str(installed_executable("record")), "-o", str(raw)]
             rec = NodeProcess("record", [*argv_rec, "--topics", *TOPICS], ready=r"record ready")
             deadline = time.monotonic() + 30.0
             while sum("record: subscribed" in line for line in list(rec.lines)) < len(TOPICS):
@@ -105,6 +109,15 @@ def main(argv: list[str] | None = None) -> int:
                 if code != 0:
                     raise RuntimeError(f"record ended with status {code}")
             sim.stop()
+        # the bag starts 0.5 s before the belt (its stopped lead is of no use to a replay)
+        belt = read_bag(raw, ["/conveyor/state"])
+        assert belt.typestore is not None
+        start = next(
+            m.log_time - 500_000_000
+            for m in belt.messages
+            if belt.typestore.deserialize_cdr(m.data, BELT).velocity > 0  # type: ignore[attr-defined]
+        )
+        copy_bag(raw, args.output, start_ns=start)
     bag = read_bag(args.output)
     size = sum(p.stat().st_size for p in args.output.iterdir())
     counts = ", ".join(f"{t.name} {t.count}" for t in bag.topics.values())

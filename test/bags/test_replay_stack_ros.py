@@ -20,8 +20,10 @@ from par4_planner.ros.qos import EVENTS_QOS
 def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     ros_process, ros_node, spin, tmp_path
 ) -> None:
-    bag = read_bag(BUNDLED, ["/conveyor_sim/truth"])
+    bag = read_bag(BUNDLED)
     assert bag.problems == []
+    n_messages = len(bag.messages)
+    bag.messages = [m for m in bag.messages if m.topic == "/conveyor_sim/truth"]
     ids = {
         bag.typestore.deserialize_cdr(m.data, "par4_msgs/msg/ObjectTruth").object_id
         for m in bag.messages
@@ -45,7 +47,7 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
             ready=r"replay ready",
         )
         assert wait_exit(replay, 120) == 0, replay.output
-        assert "replay done: 8857 messages" in replay.output
+        assert f"replay done: {n_messages} messages" in replay.output
         # the last objects pass the world's end 3 s after their arrival: in the bag already
         wait_until(lambda: len({o.object_id for o in outcomes}) >= len(ids) - 1, 15, "verdicts")
         time.sleep(1.0)
