@@ -301,11 +301,9 @@ def test_playback_schedules_by_log_time_rate_and_offset() -> None:
     assert items[0].rewrite.stamp_shift_ns == 10**18 - items[0].message.log_time
     assert all(b.due >= a.due for a, b in itertools.pairwise(items))
     short = list(Playback(msgs, PlayOptions(start_offset=1.0, duration=0.5), now_ns=0))
-    assert [i.message for i in short] == [
-        m
-        for m in msgs
-        if items[0].message.log_time <= m.log_time < items[0].message.log_time + 5e8
-    ]
+    begin = msgs[0].log_time + 10**9
+    assert [i.message for i in short] == [m for m in msgs if begin <= m.log_time < begin + 5e8]
+    assert len(short) == pytest.approx(50, abs=1)  # 0.5 s of a 100 Hz belt
     with pytest.raises(ValueError, match=r"duration = -1\.0 s: must be >= 0"):
         PlayOptions(duration=-1.0)
     with pytest.raises(ValueError, match=r"rate = 0\.0: must be a finite factor > 0"):
