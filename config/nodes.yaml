@@ -12,6 +12,8 @@ par4_driver:
       fidelity: servo                # mock: ideal (state = command) | servo (PID + dynamics)
       model_mismatch: 0.05           # mock servo: plant inertias/masses = model x 1.05
       noise_std: 0.0                 # mock: encoder noise [rad]
+      buffer_time: 0.25              # mock: a late master's buffered trajectory is followed this
+                                     # long, then the drive holds [s] (keep max_period below it)
       # run-time faults (ros2 param set): stall_axis (1..4), encoder_dropout, latency_cycles,
       # torque_scale (0, 1], bus_delay [s] (each read blocks: missed loop deadlines)
     path_tolerance: 0.05             # default |desired - actual| while moving [rad]

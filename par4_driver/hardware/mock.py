@@ -76,6 +76,12 @@ class MockParams:
     latency_cycles: int = 0
     torque_scale: float = 1.0
     bus_delay: float = 0.0  # [s] each read blocks this long (a slow fieldbus: missed deadlines)
+    #: [s] a late master's buffered trajectory (the command's ``ahead``) is followed this long,
+    #: then the drive holds where it ended (interpolated position with a buffer, as drives with
+    #: their own trajectory buffer do). This VM stalls a SCHED_FIFO loop for 150-330 ms every
+    #: 10-20 s (bench_driver): 50 ms made the ideal robot stop mid-cycle and fault on its
+    #: following error. The driver's max_period watchdog must stay below it.
+    buffer_time: float = 0.25
 
     def __post_init__(self) -> None:
         try:
@@ -98,6 +104,8 @@ class MockParams:
             raise HardwareError(f"mock.stall_axis = {self.stall_axis}: must be 0 (none) or 1..4")
         if self.latency_cycles < 0 or not 0 < self.torque_scale <= 1.0:
             raise HardwareError("mock.latency_cycles must be >= 0 and torque_scale in (0, 1]")
+        if not (math.isfinite(self.buffer_time) and 0.0 <= self.buffer_time <= 2.0):
+            raise HardwareError(f"mock.buffer_time = {self.buffer_time!r} s: must be in [0, 2]")
         if not 0.0 <= self.bus_delay <= 0.1:
             raise HardwareError(f"mock.bus_delay = {self.bus_delay!r} s: must be in [0, 0.1]")
         for name, low in (("noise_std", 0.0), ("ki", 0.0), ("kv_ff", 0.0), ("ka_ff", 0.0)):
@@ -125,9 +133,8 @@ class MockParams:
 HOLD_ACCELERATION = 5e-3
 HOLD_VELOCITY = 10e-3
 #: a command older than this [s] is late: the drive samples the command's ``ahead`` trajectory
-#: when it has one (buffered mode), for at most ``AHEAD_MAX`` [s], then holds where it ended
+#: when it has one (buffered mode), for at most ``MockParams.buffer_time``, then holds there
 AHEAD_AFTER = 1.25e-3
-AHEAD_MAX = 50e-3
 
 
 def _hold(
@@ -323,7 +330,8 @@ class MockHardware(HardwareInterface):
         """Simulate from the last call to ``now`` under the current command."""
         if self.t_last is None:
             self.t_last = now
-        dt = min(now - self.t_last, 0.05)
+        # a stall is simulated whole (up to the buffer: beyond it the drive holds anyway)
+        dt = min(now - self.t_last, max(0.05, self.params.buffer_time))
         if not self.active or dt <= 0.0:
             self.t_last = max(self.t_last, now)
             return ReturnType.OK
@@ -334,11 +342,12 @@ class MockHardware(HardwareInterface):
             tc = now - self.t_cmd if self.t_cmd is not None else dt
             qdd = np.asarray(self.cmd.acceleration, dtype=float)
             ahead = self.cmd.ahead if self.t_cmd is not None else None
-            if ahead is not None and AHEAD_AFTER < tc <= AHEAD_MAX:
+            buf = self.params.buffer_time
+            if ahead is not None and AHEAD_AFTER < tc <= buf:
                 self.q, self.qd, qdd, _ = ahead(self.t_cmd + tc)  # a late master's trajectory
-            elif ahead is not None and tc > AHEAD_MAX:
+            elif ahead is not None and tc > buf:
                 # the buffered trajectory ran out: the drive holds where it ended
-                self.q = ahead(self.t_cmd + AHEAD_MAX)[0]
+                self.q = ahead(self.t_cmd + buf)[0]
                 self.qd, qdd = np.zeros(4), np.zeros(4)
             else:
                 # the ideal robot is wherever the last command says it is by now; only a
@@ -412,17 +421,18 @@ class MockHardware(HardwareInterface):
         )
         t0 = (now - dt) - (self.t_cmd if self.t_cmd is not None else now - dt)
         ahead = cmd.ahead if self.t_cmd is not None else None
+        buf = p.buffer_time
         tau = [0.0] * 4
         r4 = range(4)
         for k in range(n):
             # the drive interpolates the set-point after its time (second-order hold, ``_hold``);
             # a late master's trajectory, when the command brought it, is followed instead
             tk = t0 + (k + 1) * h
-            if ahead is not None and AHEAD_AFTER < tk <= AHEAD_MAX:
+            if ahead is not None and AHEAD_AFTER < tk <= buf:
                 qa, va = ahead(self.t_cmd + tk)[:2]
                 q_ref, v_ref = qa.tolist(), va.tolist()
-            elif ahead is not None and tk > AHEAD_MAX:  # the buffer ran out: hold its end
-                q_ref, v_ref = ahead(self.t_cmd + AHEAD_MAX)[0].tolist(), [0.0] * 4
+            elif ahead is not None and tk > buf:  # the buffer ran out: hold its end
+                q_ref, v_ref = ahead(self.t_cmd + buf)[0].tolist(), [0.0] * 4
             else:
                 ta, tv = min(tk, HOLD_ACCELERATION), min(tk, HOLD_VELOCITY)
                 q_ref = [qc[i] + vc[i] * tv + ac[i] * ta * (tv - 0.5 * ta) for i in r4]

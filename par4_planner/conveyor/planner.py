@@ -194,6 +194,10 @@ class PickPlanner:
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
         self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
+        #: the driver's schedule is behind the plans (a cycle was refused as starting late,
+        #: after a host stall slipped the one it follows): no cycle is chained onto the ones
+        #: in flight, whose real ends are unknown, until they are done
+        self.chain_late = False
         self.retarget_pending: dict[str, CyclePlan] = {}  # id -> the plan it replaced
         self.retarget_counts: Counter = Counter()  # id -> re-targets sent
         self.retargets = 0  # re-targets the driver took
@@ -466,6 +470,10 @@ class PickPlanner:
         if not driver_ready or self.recovering:
             return None
         self.expire(now)
+        if self.chain_late:
+            if self.in_flight:
+                return None
+            self.chain_late = False  # a new chain, from now
         if len([c for c in self.in_flight if c.t_end > now]) >= self.config.pipeline:
             return None
         try:
@@ -509,7 +517,7 @@ class PickPlanner:
         no longer queued, the chain changed meanwhile, or its start is too soon: planning
         took too long; the object stays queued and is planned again, never sent late)."""
         e = self.entries.get(plan.track_id)
-        if e is None or e.state is not State.QUEUED or self.recovering:
+        if e is None or e.state is not State.QUEUED or self.recovering or self.chain_late:
             return False
         if plan.t_start < now + self.margin():
             return False
@@ -597,10 +605,17 @@ class PickPlanner:
             e.plan = old
 
     def finished(
-        self, now: float, track_id: str, success: bool, reason: str, not_run: bool = False
+        self,
+        now: float,
+        track_id: str,
+        success: bool,
+        reason: str,
+        not_run: bool = False,
+        late: bool = False,
     ) -> None:
-        """The driver's result for a cycle. ``not_run``: the driver refused to start it (late
-        start): the robot did not move, so the chain holds and the object is queued again."""
+        """The driver's result for a cycle. ``not_run``: the driver refused to start it: the
+        robot did not move, so the chain holds and the object is queued again. ``late``: it was
+        refused as starting late: the driver's schedule is behind the plans (``chain_late``)."""
         self.retarget_pending.pop(track_id, None)
         self.retarget_counts.pop(track_id, None)
         plan = next((c for c in self.in_flight if c.track_id == track_id), None)
@@ -610,6 +625,8 @@ class PickPlanner:
             self.in_flight.remove(plan)
         e = self.entries.get(track_id)
         if not_run and not success:
+            if late and self.in_flight:
+                self.chain_late = True
             if e is not None:
                 e.plan = None
                 self._event(now, e, track_id, State.QUEUED, f"planned again: {reason}")

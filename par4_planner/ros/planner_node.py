@@ -410,9 +410,24 @@ class PlannerNode(Node):
             self._retarget_refused(track_id, "goal rejected")
             return
         if not handle.accepted:
+            # The response says no more than that (the driver logs why). The robot did not
+            # move: with other cycles in flight the chain holds, minus this one, and the most
+            # likely cause is a start that would fall late (the driver's schedule behind the
+            # plans after a host stall): the object is planned again, and no cycle is chained
+            # onto the ones in flight until they are done. With none in flight, the robot may
+            # not be where the planner thinks: abort and recover from the measured pose.
             with self.lock:
-                self.core.finished(self.now(), track_id, False, "the driver rejected the goal")
-            self._cancel_later(track_id)
+                others = any(c.track_id != track_id for c in self.core.in_flight)
+                self.core.finished(
+                    self.now(),
+                    track_id,
+                    False,
+                    "the driver rejected the goal",
+                    not_run=others,
+                    late=others,
+                )
+            if not others:
+                self._cancel_later(track_id)
             self._publish_events()
             return
         self.goals[track_id] = handle
@@ -453,7 +468,14 @@ class PlannerNode(Node):
         with self.lock:
             if ok:
                 self.picked_times.append(now)
-            self.core.finished(now, track_id, ok, reason, not_run=late)
+            self.core.finished(
+                now,
+                track_id,
+                ok,
+                reason,
+                not_run=late,
+                late=late and res.error_code == ResultCode.LATE_START,
+            )
         if late:
             self.late_starts += 1
             self.get_logger().warning(f"cycle for {track_id!r} not run: {reason}")

@@ -274,3 +274,33 @@ def test_re_targeting_removes_the_error_of_a_belt_speed_change(dyn) -> None:
     assert sum(e > 1e-3 for e in off.values()) >= 2  # the step is worth correcting
     assert worst_off[-1] > 5e-3  # beyond the grasp tolerance
     assert max(on.values()) < 1e-4
+
+
+def test_a_late_start_refusal_stops_chaining_until_the_cycles_in_flight_are_done(dyn) -> None:
+    """A host stall slipped the driver's schedule: the next cycle was refused as starting late.
+    Its object is queued again, and no new cycle is chained onto the ones in flight (their
+    real ends are unknown: each new one would be refused late too, the cascade that lost 15
+    objects); once they are done, a new chain starts from now."""
+    pp, first, now = _one_cycle_sent(dyn, offset=0.0)
+    for k in range(10):  # a second object, planned behind the first
+        t = now + 0.033 * (k + 1)
+        pp.on_belt(t, V * t, V, True)
+        pp.on_detection(
+            t, Detection("b", "box", t, (-0.78 + V * 0.033 * k, -0.05, -0.70), 0.0, V * t)
+        )
+    now = t
+    second = pp.plan_next(now, driver_ready=True)
+    assert second is not None
+    assert pp.sent(now, second)
+    assert second.t_start >= first.t_end - 1e-9
+    pp.finished(now, "b", False, "LATE_START: 7 ms late", not_run=True, late=True)
+    assert pp.chain_late
+    assert pp.entries["b"].state is State.QUEUED
+    assert pp.candidates(now, driver_ready=True) is None  # not onto the first cycle
+    pp.finished(first.t_end, "a", True, "")
+    later = first.t_end + 0.01
+    pp.on_belt(later, V * later, V, True)
+    cand = pp.candidates(later, driver_ready=True)
+    assert cand is not None
+    assert not pp.chain_late
+    assert cand.t_ready >= later + pp.margin()

@@ -99,7 +99,8 @@ def test_noise_is_seeded(config) -> None:
 
 
 def test_a_late_master_is_bridged_by_the_commands_trajectory(config) -> None:
-    """A buffered drive: a command older than AHEAD_AFTER is replaced by its ``ahead``."""
+    """A buffered drive: a command older than AHEAD_AFTER is replaced by its ``ahead``, for
+    ``buffer_time`` (0.25 s: this VM's host stalls reach 150-330 ms)."""
     hw = mock(config, fidelity="ideal")
     q0 = hw.q.copy()
 
@@ -109,8 +110,10 @@ def test_a_late_master_is_bridged_by_the_commands_trajectory(config) -> None:
     hw.write(0.0, JointCommand(q0, ahead=ahead))
     _, r = hw.read(0.01)  # 10 ms late: where the trajectory is then, not the held command
     np.testing.assert_allclose(r.position, q0 + 0.005, atol=hw.resolution)
-    _, r = hw.read(0.2)  # beyond the buffer (AHEAD_MAX): holds where the buffer ended
-    np.testing.assert_allclose(r.position, q0 + 0.5 * 0.05, atol=hw.resolution)
+    _, r = hw.read(0.2)  # a 200 ms stall, inside the 250 ms buffer: still on the trajectory
+    np.testing.assert_allclose(r.position, q0 + 0.5 * 0.2, atol=hw.resolution)
+    _, r = hw.read(0.4)  # beyond the buffer (buffer_time): holds where the buffer ended
+    np.testing.assert_allclose(r.position, q0 + 0.5 * hw.params.buffer_time, atol=hw.resolution)
     np.testing.assert_allclose(r.velocity, 0.0)
 
 
