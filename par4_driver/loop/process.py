@@ -784,11 +784,12 @@ class LoopClient:
                     batch.append(self._evt.recv())
                 except (EOFError, OSError):
                     break
-            # only the newest joint state of a backlog is worth publishing (decoded)
-            last_js = max((i for i, it in enumerate(batch) if it[0] == JS_TAG), default=-1)
-            for i, wire in enumerate(batch):
-                if wire[0] == JS_TAG and i != last_js:
-                    continue
+            # every joint state of a backlog is published, in order: joint_states is a record
+            # (the world judges grasps and releases from it, bags keep it, identification
+            # needs every sample); publishing only the newest of a backlog left 176-328 ms
+            # holes whenever goal validation held this process (the world then could not see
+            # 4 releases of 150, the same ones in every replay of the bundled bag)
+            for wire in batch:
                 event = pr.decode(wire)
                 if isinstance(event, pr.FeedbackEvent | pr.GoalDoneEvent):
                     self._goal_event(event)

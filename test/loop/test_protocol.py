@@ -298,3 +298,38 @@ def test_a_loop_process_that_dies_sends_an_exit_event_and_aborts_its_goals() -> 
     with pytest.raises(Par4Error, match="not running"):
         client.call(pr.Status())
     client.close()
+
+
+def test_a_slow_reader_gets_every_joint_state_in_order() -> None:
+    """joint_states is a record (the world judges releases on it, bags keep it): a node that
+    falls 300 ms behind (a goal being validated holds its process) still publishes every joint
+    state of the backlog, in order, not only the newest (that left holes of 176-328 ms)."""
+    events: list[pr.Event] = []
+    slow_until = [0.0]
+
+    def on_event(e: pr.Event) -> None:
+        if time.monotonic() < slow_until[0]:
+            time.sleep(0.3)  # one handler call holds the reader 300 ms
+            slow_until[0] = 0.0
+        events.append(e)
+
+    spec = LoopSpec(
+        str(default_config_path()),
+        "mock",
+        {"fidelity": "ideal"},
+        ControllerParams(),
+        realtime_priority=0,
+    )
+    client = LoopClient(spec, on_event)
+    try:
+        assert client.call(pr.Activate()).ok
+        time.sleep(0.3)
+        slow_until[0] = time.monotonic() + 1.0
+        time.sleep(1.0)
+    finally:
+        client.close()
+    stamps = np.array([e.stamp_ns for e in events if isinstance(e, pr.JointStateEvent)]) * 1e-9
+    assert stamps.size > 150
+    gaps = np.diff(stamps)
+    assert gaps.min() > 0  # in order
+    assert gaps.max() < 0.05, f"a {gaps.max() * 1e3:.0f} ms hole in the joint states"
