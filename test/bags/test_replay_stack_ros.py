@@ -58,16 +58,17 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
             why = [e.reason for e in events if e.object_id == oid and e.reason]
             print(f"{oid}: world {verdict}, planner {book.final.get(oid)}: {why}")
     assert set(book.world) <= ids, set(book.world) - ids
-    # This VM's host stalls the whole machine for 150-330 ms every 10-20 s (a bare SCHED_FIFO
-    # loop misses its deadlines by as much, bench_driver): the driver then has no joint state
-    # for that long, and a release inside such a gap cannot be seen by the world, which calls
-    # it dropped, "where is unknown". Those are a judge without evidence, not a pick the stack
-    # failed: counted apart, at most 6 of 150 (4-5 seen in a run); every other one is placed.
+    # This VM's host stalls the machine for 150-330 ms now and then (a bare SCHED_FIFO loop
+    # misses its deadlines by as much, bench_driver): the loop then reads no joint state for
+    # that long, and a release inside such a gap cannot be seen by the world, which calls it
+    # dropped, "where is unknown": a judge without evidence, not a pick the stack failed.
+    # Counted apart, at most 2 of 150 (none since the driver stopped dropping the joint
+    # states of a backlog, which made 4-5 of them in every run); every other one is placed.
     unseen = {
         o.object_id for o in outcomes if "no joint state" in o.reason and "unknown" in o.reason
     }
     print(f"releases the world could not see (joint-state gaps): {sorted(unseen)}")
-    assert len(unseen) <= 6, sorted(unseen)
+    assert len(unseen) <= 2, sorted(unseen)
     assert book.placed + len(unseen) >= 0.99 * len(ids), book.summary()
     # the ledger balances, and agrees with the world per object
     assert book.seen == set(book.final), book.seen ^ set(book.final)
