@@ -172,6 +172,7 @@ class Goal:
     fired: list[tuple[float, str, bool]] = field(default_factory=list)  # (plan time, name, val)
     done: threading.Event = field(default_factory=threading.Event)
     cancel_requested: bool = False
+    replanned: bool = False  # PREEMPTED by a re-plan of its own slot (routine, not a fault)
     # monotonic time [s] the trajectory's t = 0 fell on when it became active: its stamp,
     # unless the schedule slipped (a late goal or period, a follow-on); None: never active
     started_at: float | None = None
@@ -420,6 +421,7 @@ class Controller:
             goal.plan.start = old.plan.start  # its slot, slipped or not
             k = next(i for i, g in enumerate(self.queue) if g is old)  # identity, not ==
             self.queue[k] = goal
+            old.replanned = True
             old.finish(
                 GoalStatus.PREEMPTED,
                 ResultCode.PREEMPTED,
@@ -563,6 +565,8 @@ class Controller:
                 f"completed; the next goal took over at its end (error "
                 f"{np.abs(err).max():.5f} rad)",
             )
+        if replan and prev is not None:
+            prev.replanned = True
         if prev is not None and not prev.done.is_set() and isinstance(m, SplicedTrajectory):
             left = m.plan.start + m.plan.duration - now
             why = (

@@ -582,11 +582,12 @@ class _Loop:
             goal = self.goals.pop(gid)
             self.ends[goal.code.name] += 1
             if goal.code is not ResultCode.SUCCESSFUL:
-                level = (
-                    "warning"
-                    if goal.code in (ResultCode.PREEMPTED, ResultCode.CANCELED)
-                    else "error"
-                )
+                if goal.replanned:
+                    level = "info"  # a re-target of its slot: routine
+                elif goal.code in (ResultCode.PREEMPTED, ResultCode.CANCELED):
+                    level = "warning"
+                else:
+                    level = "error"
                 self.log(level, f"goal {gid} ended {goal.code.name}: {goal.message}")
             self.events.put(
                 pr.GoalDoneEvent(

@@ -220,7 +220,15 @@ class Demo:
         )
         source: NodeProcess | None = None
         if not opts.live:
-            argv = [str(installed_executable("replay")), str(opts.bag)]
+            # after the world and the planner have discovered the replay's topics (DDS takes
+            # up to seconds: the first objects' truth or detections were lost)
+            argv = [
+                str(installed_executable("replay")),
+                str(opts.bag),
+                "--delay",
+                "2",
+                "--wait-for-subscribers",
+            ]
             if opts.duration:
                 argv += ["--duration", f"{opts.duration:g}"]
             source = self._start("replay", argv, None)
@@ -295,9 +303,11 @@ class Demo:
         out = self.opts.report
         if out.exists():
             shutil.rmtree(out)
-        run = load_run(self.run_bag)
+        out.mkdir(parents=True)
+        kept = out / "run_bag"  # the run's bag is kept beside its report (and named by it)
+        shutil.copytree(self.run_bag, kept)
+        run = load_run(kept)
         summary = write_report(run, out)
-        shutil.copytree(self.run_bag, out / "run_bag")
         print("\n== summary")
         print(format_summary(summary))
         print(f"report            {out / 'index.html'} (and summary.md, *.png, run_bag/)")

@@ -424,6 +424,7 @@ def test_a_replan_of_a_queued_slot_replaces_that_goal_only(dyn) -> None:
     newer = ctl.submit(plan_of(ctl, _bumped(go.samples, 2e-3), starts[2] + 3e-6), t)
     assert goals[2].status is GoalStatus.PREEMPTED
     assert "same slot" in goals[2].message
+    assert goals[2].replanned  # logged as routine, not as a warning
     assert ctl.queue == [goals[1], newer, goals[3]]
     t = run(ctl, t, starts[3] + back.duration + 0.05, log)
     done = [goals[0], goals[1], newer, goals[3]]
