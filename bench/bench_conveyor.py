@@ -308,6 +308,7 @@ def main() -> int:
     ap.add_argument("--arrivals", default="regular,poisson")
     ap.add_argument("--law", default="time_optimal")
     ap.add_argument("--belt-speed", type=float, default=0.5, help="[m/s]")
+    ap.add_argument("--name", default="", help="result file bench/results/NAME.json")
     ap.add_argument("--verbose", action="store_true", help="why each unplaced object failed")
     ap.add_argument(
         "--planning", type=int, default=0, metavar="N",
@@ -358,7 +359,9 @@ def main() -> int:
                         print("  ", rows[-1], flush=True)
     finally:
         lis.close()
-    name = "bench_conveyor" if args.belt_speed == 0.5 else f"bench_conveyor_{args.belt_speed:g}mps"
+    name = args.name or (
+        "bench_conveyor" if args.belt_speed == 0.5 else f"bench_conveyor_{args.belt_speed:g}mps"
+    )
     report(
         name,
         [

@@ -159,9 +159,12 @@ par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt,
     place_position: [0.0, 0.30, -0.65]  # place station [m]: a release within place_tolerance
     place_tolerance: 0.020           # of it is PLACED, elsewhere DROPPED [m]
     joint_history: 2.0               # joint states kept [s]
-    grasp_wait: 0.1                  # a vacuum switch waits this long [s] for a joint state at or
+    grasp_wait: 0.5                  # a vacuum switch waits this long [s] for a joint state at or
                                      # after its stamp, then extrapolates from the newest one
-    max_joint_gap: 0.02              # largest joint_states gap interpolated / extrapolated [s]
+    max_joint_gap: 0.05              # largest joint_states gap interpolated / extrapolated [s]:
+                                     # 50 ms, not 20 (this VM's host stalls left a grasp unjudged
+                                     # and its object passed in one demo run of 150; at 0.5 m/s
+                                     # during the dwell the motion is linear over such a gap)
     # source of the belt and the objects: generate (this world's belt, feeder and camera; it
     # publishes conveyor/state, vision/objects and conveyor_sim/truth, par4_msgs/ObjectTruth:
     # where each object was put on the belt) | replay (it generates nothing and publishes only
