@@ -18,17 +18,9 @@ FIGURES = (
 )
 
 
-def run_demo(report) -> subprocess.CompletedProcess:
+def run_demo(report, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "par4_planner.tools.demo",
-            "--duration",
-            "8",
-            "--report",
-            str(report),
-        ],
+        [sys.executable, "-m", "par4_planner.tools.demo", "--report", str(report), *args],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -37,32 +29,46 @@ def run_demo(report) -> subprocess.CompletedProcess:
     )
 
 
-def test_the_demo_picks_the_bundled_bag_and_writes_its_report_twice_alike(tmp_path) -> None:
-    """The whole stack (servo mock) on 8 s of the bundled bag: exit 0, the summary printed, the
-    report's files there and non-empty, the page naming its figures with every image embedded;
-    a second run on the same bag gives the same outcome for every object."""
-    outcomes = []
-    for k in range(2):
-        report = tmp_path / f"report{k}"
-        res = run_demo(report)
-        text = res.stdout + res.stderr
-        assert res.returncode == 0, text
-        assert "== summary" in text
-        assert "placed (world)" in text
-        assert "picks/min" in text  # the progress line
-        for name in ("index.html", "summary.md", "picks.png", "cycle_time.png", "torques.png",
-                     "tool_path.png", "interception_error.png"):  # fmt: skip
-            path = report / name
-            assert path.is_file(), name
-            assert path.stat().st_size > 1000, name
-        html = (report / "index.html").read_text()
-        for k_fig, title in enumerate(FIGURES, start=1):
-            assert f"<h2>Figure {k_fig}: {title}".lower() in html.lower(), title
-        assert html.count("data:image/png;base64,") == 5
-        run = load_run(report / "run_bag")
-        world = {o.object_id: o.outcome_name for o in run.outcomes}
-        assert len(world) >= 15, world  # 8 s at 150 per minute, and the last ones judged
-        placed = sum(v == "placed" for v in world.values())
-        assert placed >= len(world) - 1, world
-        outcomes.append(world)
-    assert outcomes[0] == outcomes[1]
+def check_report(res: subprocess.CompletedProcess, report) -> dict[str, str]:
+    """The demo ended well and wrote its whole report; the world's verdict per object."""
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert "== summary" in text
+    assert "placed (world)" in text
+    assert "picks/min" in text  # the progress line
+    for name in ("index.html", "summary.md", "picks.png", "cycle_time.png", "torques.png",
+                 "tool_path.png", "interception_error.png"):  # fmt: skip
+        path = report / name
+        assert path.is_file(), name
+        assert path.stat().st_size > 1000, name
+    html = (report / "index.html").read_text()
+    for k_fig, title in enumerate(FIGURES, start=1):
+        assert f"<h2>Figure {k_fig}: {title}".lower() in html.lower(), title
+    assert html.count("data:image/png;base64,") == 5
+    run = load_run(report / "run_bag")
+    world = {o.object_id: o.outcome_name for o in run.outcomes}
+    assert len(world) >= 15, world  # 8 s at 150 per minute, and the last ones judged
+    placed = sum(v == "placed" for v in world.values())
+    assert placed >= len(world) - 1, world
+    return world
+
+
+def test_the_demo_runs_live_and_its_bag_replays_to_the_same_outcomes(tmp_path) -> None:
+    """The whole stack (servo mock) for 8 s of live objects from conveyor_sim; then twice on
+    the bag that run recorded (its camera, belt and truth replayed into a fresh stack): each
+    run exits 0 with its summary and a whole report (the page names its five figures, all
+    embedded), and every object has the same outcome in all three."""
+    live = check_report(
+        run_demo(tmp_path / "live", "--live", "--duration", "8"), tmp_path / "live"
+    )
+    bag = tmp_path / "live" / "run_bag"
+    again = [check_report(run_demo(tmp_path / f"r{k}", "--bag", str(bag)), tmp_path / f"r{k}")
+             for k in range(2)]  # fmt: skip
+    assert again[0] == live
+    assert again[1] == live
+
+
+def test_the_demo_refuses_a_path_that_is_not_a_bag(tmp_path) -> None:
+    res = run_demo(tmp_path / "r", "--bag", str(tmp_path))
+    assert res.returncode == 2
+    assert "not a rosbag2 directory" in res.stderr
