@@ -39,7 +39,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import report
+from benchlib import RESULTS, report
 
 from par4_driver.model.config import load_robot_config
 from par4_driver.model.dynamics import Dynamics
@@ -170,6 +170,16 @@ def run_stack(
             if "not judged" in line or "failed_grasp" in line:
                 print("  world:", line.split("]: ")[-1])
     span = n * 60.0 / rate
+    if len(placed) < 0.95 * n:
+        # a row far below the bound: keep what the nodes said (two such rows, 8 % and 48.5 %,
+        # were not reproducible and left nothing to read)
+        RESULTS.mkdir(exist_ok=True)
+        out = RESULTS / f"collapse_{time.strftime('%Y%m%dT%H%M%S')}.log"
+        out.write_text(
+            f"{planner} {sim}: {len(placed)}/{n} placed\n"
+            + "".join(f"----- {p.name}\n" + "".join(getattr(p, "lines", [])) for p in procs)
+        )
+        print(f"  only {len(placed)}/{n} placed: the nodes' output is in {out}")
     return {
         "objects": n,
         "judged": len(world),
