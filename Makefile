@@ -7,7 +7,8 @@ RUN := tools/run
 setup:
 	@bash tools/bootstrap.sh
 
-test: setup
+test:
+	@PAR4_BROWSER=1 bash tools/bootstrap.sh  # setup + Debian's chromium (the report's browser test)
 	@$(RUN) python -m pytest test
 
 lint: setup

@@ -49,7 +49,10 @@ def check_report(res: subprocess.CompletedProcess, report) -> dict[str, str]:
     world = {o.object_id: o.outcome_name for o in run.outcomes}
     assert len(world) >= 15, world  # 8 s at 150 per minute, and the last ones judged
     placed = sum(v == "placed" for v in world.values())
-    assert placed >= len(world) - 1, world
+    why = {
+        o.object_id: (o.outcome_name, o.reason) for o in run.outcomes if o.outcome_name != "placed"
+    }
+    assert placed >= len(world) - 1, f"{why}\n{text[-3000:]}"
     return world
 
 

@@ -116,9 +116,11 @@ else
 fi
 
 # --- 3. chromium (system package) for the run report's browser test (test/report) -------------
-# Fast path: one file test when it is installed. Otherwise apt as root (~1 min); never fatal: the
-# test then fails and says how to install it.
-if [[ ! -x /usr/bin/chromium ]]; then
+# Only for the tests (make test sets PAR4_BROWSER=1): the demo does not need it, and its minute of
+# apt would count against make demo's 5 minutes from a fresh clone. Fast path: one file test when
+# it is installed. Otherwise apt as root (~1 min); never fatal: the test then fails and says how
+# to install it.
+if [[ "${PAR4_BROWSER:-0}" == 1 && ! -x /usr/bin/chromium ]]; then
     if [[ "$(id -u)" == 0 ]] && command -v apt-get >/dev/null; then
         say "installing Debian's chromium for the report's browser test (apt-get, ~1 min)"
         t_apt=$(date +%s)

@@ -83,6 +83,10 @@ def params_file(directory: Path, opts: DemoOptions) -> Path:
         w["arrival_rate"] = opts.rate
         w["arrival"] = opts.arrival
         w["duration"] = opts.duration or 60.0
+        # the belt starts once the world and the planner have discovered each other and the
+        # driver (``Demo.start_belt``): objects fed before were judged passed, the world not
+        # yet seeing the vacuum; no arrivals while it stands
+        w["belt_speed"] = 0.0
     else:
         w["source"] = "replay"
     out = directory / "demo_nodes.yaml"
@@ -157,6 +161,41 @@ class Progress:
                 f"{cycle:5.1f} ms  queue {self.queue}"
             )
 
+    def start_belt(self, speed: float, timeout: float = 20.0) -> None:
+        """Once camera and planner, and world and driver, have matched (DDS discovery takes up
+        to seconds here), set conveyor_sim's belt_speed; raises Par4Error if it cannot."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        n = self.node
+        deadline = time.monotonic() + timeout
+        while not (
+            n.count_publishers("vision/objects")
+            and n.count_subscribers("vision/objects")
+            and n.count_publishers("digital_outputs")
+            and n.count_subscribers("digital_outputs") >= 1
+        ):
+            if time.monotonic() > deadline:
+                raise Par4Error(
+                    "the world, the planner and the driver did not discover each other"
+                )
+            time.sleep(0.05)
+        time.sleep(1.0)  # and their subscriptions have matched the publishers (both ways)
+        cli = n.create_client(SetParameters, "par4_conveyor_sim/set_parameters")
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise Par4Error("conveyor_sim's parameters cannot be reached to start the belt")
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=speed)
+        fut = cli.call_async(
+            SetParameters.Request(parameters=[Parameter(name="belt_speed", value=value)])
+        )
+        while not fut.done():
+            if time.monotonic() > deadline + timeout:
+                raise Par4Error("conveyor_sim did not answer the belt_speed request")
+            time.sleep(0.01)
+        res = fut.result().results[0]
+        if not res.successful:
+            raise Par4Error(f"conveyor_sim refused belt_speed {speed}: {res.reason}")
+
     def judged(self) -> int:
         with self.lock:
             return len(self.world)
@@ -173,6 +212,8 @@ class Demo:
         self.opts = opts
         self.workdir = workdir
         self.params = params_file(workdir, opts)
+        installed = yaml.safe_load(default_config_path("nodes.yaml").read_text())
+        self.belt_speed = float(installed["par4_conveyor_sim"]["ros__parameters"]["belt_speed"])
         self.run_bag = workdir / "run_bag"
         nodes, _ = select_nodes(["driver", "state", "planner"])
         self.stack = Bringup(nodes, self.params, timeout=opts.timeout)
@@ -234,6 +275,9 @@ class Demo:
             source = self._start("replay", argv, None)
         progress = Progress()
         try:
+            if opts.live:
+                progress.start_belt(self.belt_speed)
+                self.stack.say(f"belt started at {self.belt_speed} m/s")
             return self._wait(progress, source)
         finally:
             progress.close()

@@ -10,7 +10,8 @@ external resource cannot load either. The decode check is a small script injecte
 ``--dump-dom`` prints.
 
 chromium is a system package (``apt-get install -y --no-install-recommends chromium``, done by
-``tools/bootstrap.sh`` when run as root); without it these tests fail and say so.
+``make test`` when run as root: ``PAR4_BROWSER=1 tools/bootstrap.sh``); without it these tests
+fail and say so.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def chromium() -> Path:
     if not (CHROMIUM.is_file() and CHROMIUM.stat().st_mode & 0o111):
         pytest.fail(
             f"{CHROMIUM} is missing: the report's browser test needs Debian's chromium. Install "
-            "it with 'apt-get install -y --no-install-recommends chromium' (tools/bootstrap.sh "
+            "it with 'apt-get install -y --no-install-recommends chromium' (make test "
             "does it when run as root with apt-get)."
         )
     return CHROMIUM
