@@ -249,6 +249,8 @@ class Controller:
         self.max_following_error = 0.0
         self._next_output = 0
         self._goal_end_wait: float | None = None
+        # a splice not yet sent to the drive: (the motion the drive still follows, splice time)
+        self._unsent_splice: tuple[object, float] | None = None
         self.t_step = 0.0  # monotonic time of the latest step
         self._stop_reason = ""  # why the current controlled stop was started
         self.read_ok = False  # the latest hardware read succeeded
@@ -576,6 +578,9 @@ class Controller:
         else:
             why = "preempted by a newer goal"
         self._abort_goal(ResultCode.PREEMPTED, why, GoalStatus.PREEMPTED)
+        # until the next write the drive follows the motion it has (its buffered trajectory,
+        # through a late period too): the splice is re-anchored where it really is then
+        self._unsent_splice = (m, now) if splice is not None and moving and m is not None else None
         self.goal, self.motion = goal, motion
         goal.started_at = plan.start
         self.mode = Mode.EXECUTING
@@ -705,7 +710,30 @@ class Controller:
                 )
             return wrc if rc is ReturnType.OK else rc
 
+    def _reanchor_splice(self, now: float) -> None:
+        """A splice made at t_s reaches the drive with the next write. When that period came
+        late (a host stall), the drive followed the old motion meanwhile; the splice anchored at
+        t_s then stepped the command by Δa·δ²/2 (15 mrad after a 12.6 ms stall). It is anchored
+        at the old motion's state now instead, and checked again (refused: a controlled stop)."""
+        unsent, self._unsent_splice = self._unsent_splice, None
+        m = self.motion
+        if unsent is None or not isinstance(m, SplicedTrajectory):
+            return
+        old, t_s = unsent
+        if now - t_s <= 1.5 * self.params.period or not hasattr(old, "sample"):
+            return
+        q, qd, qdd = (np.asarray(v, dtype=float) for v in old.sample(now)[:3])
+        motion = SplicedTrajectory(m.plan, (q, qd, qdd), now, self.params.blend_time)
+        try:
+            self._check_splice(motion, now, True)
+        except GoalRejected as err:
+            self.motion = motion
+            self._start_stop(now, f"splice after a late period refused: {err}")
+            return
+        self.motion = motion
+
     def _advance(self, now: float) -> None:
+        self._reanchor_splice(now)
         pending = self.pending
         due = pending is not None and now >= pending.plan.start - 1e-9
         if pending is not None and due and not self._finish_first(now):

@@ -651,3 +651,38 @@ def test_a_time_bound_goal_is_not_run_late_and_the_robot_stays(dyn) -> None:
     t = run(ctl, t, t1 + 0.1 + back.duration + 0.05, log)
     assert g2.status is GoalStatus.SUCCEEDED, g2.message
     assert g2.started_at == pytest.approx(t1 + 0.1, abs=DT)
+
+
+def test_a_splice_followed_by_a_late_period_starts_where_the_drive_is(dyn) -> None:
+    """A goal spliced in at t_s reaches the drive with the next write; when that period comes
+    12.6 ms late (a host stall), the drive has followed the old motion meanwhile. The splice
+    starts from where the old motion is then, not from t_s: anchored at t_s, the command
+    stepped by Δa·δ²/2 (15 mrad in the ROS test, whose joint states show it)."""
+    ctl, _ = make(dyn, "ideal", blend_time=0.15)
+    a, _ = adept_from_home(dyn)
+    log: list = []
+    ctl.submit(plan_of(ctl, a.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, a.duration + 0.05, log)
+    slow = plan_move(
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
+    )
+    ctl.submit(plan_of(ctl, slow.samples, t), t)
+    t = run(ctl, t, t + 0.3 * slow.duration, log)
+    other = plan_move(
+        dyn.config,
+        PICK,
+        np.array([0.0, 0.2, -0.6, 0.3]),
+        MoveOptions(law=Law.TIME_OPTIMAL, a_max=50.0),
+        dynamics=dyn,
+    )
+    old = ctl.motion
+    ctl.submit(plan_of(ctl, other.samples, t), t)
+    t_late = t + 0.0126
+    ctl.step(t_late)  # the first period after the splice, 12.6 ms late
+    q_old = old.sample(t_late)[0]
+    assert np.abs(ctl.desired[0] - q_old).max() < 1e-4  # where the drive followed the old one
+    assert np.abs(ctl.measured[0] - q_old).max() < 1e-4  # and the ideal mock is there
+    q_prev = ctl.desired[0].copy()
+    ctl.step(t_late + DT)
+    step = np.abs(ctl.desired[0] - q_prev).max()
+    assert step <= np.abs(ctl.desired[1]).max() * DT * 1.5 + 1e-5  # no jump after it either
