@@ -162,9 +162,9 @@ par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt,
     grasp_wait: 0.5                  # a vacuum switch waits this long [s] for a joint state at or
                                      # after its stamp, then extrapolates from the newest one
     max_joint_gap: 0.05              # largest joint_states gap interpolated / extrapolated [s]:
-                                     # 50 ms, not 20 (this VM's host stalls left a grasp unjudged
-                                     # and its object passed in one demo run of 150; at 0.5 m/s
-                                     # during the dwell the motion is linear over such a gap)
+                                     # 50 ms, as the tests have it (test/stackutil.py: on this
+                                     # loaded machine gaps beyond 20 ms left grasps unjudged); at
+                                     # 0.5 m/s the dwell's motion is linear over such a gap
     # source of the belt and the objects: generate (this world's belt, feeder and camera; it
     # publishes conveyor/state, vision/objects and conveyor_sim/truth, par4_msgs/ObjectTruth:
     # where each object was put on the belt) | replay (it generates nothing and publishes only
