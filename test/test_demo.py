@@ -41,6 +41,7 @@ def check_report(res: subprocess.CompletedProcess, report) -> dict[str, str]:
         path = report / name
         assert path.is_file(), name
         assert path.stat().st_size > 1000, name
+    assert "outcome obj1:" in (report / "logs" / "conveyor_sim.log").read_text()
     html = (report / "index.html").read_text()
     for k_fig, title in enumerate(FIGURES, start=1):
         assert f"<h2>Figure {k_fig}: {title}".lower() in html.lower(), title

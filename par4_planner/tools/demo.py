@@ -226,7 +226,7 @@ class Demo:
 
     def _start(self, name: str, argv: list[str], ready: str | None) -> NodeProcess:
         proc = NodeProcess(
-            name, argv, ready=ready, keep=200, on_line=lambda line: self._echo(name, line)
+            name, argv, ready=ready, keep=20000, on_line=lambda line: self._echo(name, line)
         )
         self.extra.append(proc)
         if ready is not None:
@@ -352,9 +352,15 @@ class Demo:
         shutil.copytree(self.run_bag, kept)
         run = load_run(kept)
         summary = write_report(run, out)
+        # what every process said (the world's verdict per object with its reason, the planner's
+        # warnings): report/logs/<name>.log (the stack nodes' last lines only)
+        logs = out / "logs"
+        logs.mkdir()
+        for proc in [*self.stack.procs, *self.extra]:
+            (logs / f"{proc.name}.log").write_text("\n".join(proc.tail(20000)) + "\n")
         print("\n== summary")
         print(format_summary(summary))
-        print(f"report            {out / 'index.html'} (and summary.md, *.png, run_bag/)")
+        print(f"report            {out / 'index.html'} (and summary.md, *.png, run_bag/, logs/)")
         return 0
 
 
