@@ -275,6 +275,9 @@ class DriverNode(LifecycleNode):
         )
         self._submitted: dict[int, tuple[object, object]] = {}
         self._submitted_lock = threading.Lock()
+        self._order = threading.Condition()  # goals reach the loop in arrival order
+        self._next_ticket = 0
+        self._serving = 0
         # A burst of goals must not overflow the goal service's request queue (the default
         # depth of 10 silently dropped 37 of 50 goals sent within 20 ms): keep every request.
         deep = QoSProfile(
@@ -440,11 +443,34 @@ class DriverNode(LifecycleNode):
         client that queues cycle n + 1 right after cycle n was accepted relies on it). Every goal
         is accepted; a rejection is reported by ``_execute`` as an aborted goal with its code.
         """
+        # Goal callbacks run concurrently (a reentrant group: execute callbacks block while
+        # their goal runs): a goal validated faster than the one sent just before it reached
+        # the loop first, and the earlier-stamped one then preempted it (a pick cycle aborted,
+        # the chain broken). Validation runs in parallel; the hand-over to the loop waits for
+        # its turn in arrival order.
+        with self._order:
+            ticket = self._next_ticket
+            self._next_ticket += 1
+        outcome: object
         try:
             plan, now = self._plan(request.trajectory, request.outputs, request)
-            outcome: object = self._submit(plan, now)
         except GoalRejected as err:
-            outcome = err
+            outcome, plan = err, None
+        except Exception as err:  # whatever went wrong, the next goals must get their turn
+            outcome = GoalRejected(ResultCode.INVALID_GOAL, f"goal validation failed: {err!r}")
+            plan = None
+        with self._order:
+            while self._serving != ticket:
+                self._order.wait()
+            try:
+                if plan is not None:
+                    try:
+                        outcome = self._submit(plan, now)
+                    except GoalRejected as err:
+                        outcome = err
+            finally:
+                self._serving += 1
+                self._order.notify_all()
         with self._submitted_lock:
             self._submitted[id(request)] = (request, outcome)  # the handle keeps this request
         return GoalResponse.ACCEPT
