@@ -77,6 +77,11 @@ def params_file(directory: Path, opts: DemoOptions) -> Path:
     d = data["par4_driver"]["ros__parameters"]
     d["auto_start"] = True
     d["hardware"]["fidelity"] = opts.fidelity
+    # This VM's host stalls the loop for 20-330 ms now and then: the mock drive follows its
+    # buffered trajectory through them (hardware.buffer_time, 0.25 s), so the watchdog may wait
+    # 0.2 s (its 20 ms default stopped a demo run mid-cycle); real hardware keeps the default
+    d["max_period"] = 0.2
+    d["max_overruns_per_s"] = 1000
     w = data["par4_conveyor_sim"]["ros__parameters"]
     if opts.live:
         w["source"] = "generate"
