@@ -73,3 +73,27 @@ def ledger(events: Sequence, outcomes: Sequence) -> Ledger:
     disagree = sorted(o for o, v in world.items() if v == "placed" and final.get(o) != "picked")
     wrong = sorted(o for o, f in final.items() if f == "picked" and world.get(o) != "placed")
     return Ledger(world, final, seen, disagree, wrong)
+
+
+def explain(events: Sequence, outcomes: Sequence, object_ids: Sequence[str]) -> str:
+    """Each object's story, for a failure message that can be read in a CI log: the world's
+    verdicts with their reasons and errors, and the planner's events with theirs."""
+
+    def t_of(stamp) -> float:
+        return stamp.sec + stamp.nanosec * 1e-9
+
+    lines = []
+    for oid in object_ids:
+        lines.append(f"{oid}:")
+        for o in outcomes:
+            if o.object_id == oid:
+                lines.append(
+                    f"  world {o.outcome_name} at {t_of(o.header.stamp):.3f}: {o.reason!r} "
+                    f"(error {o.interception_error * 1e3:.2f} mm)"
+                )
+        for e in events:
+            if e.object_id == oid:
+                lines.append(
+                    f"  planner {e.outcome_name} at {t_of(e.header.stamp):.3f}: {e.reason!r}"
+                )
+    return "\n".join(lines)

@@ -9,7 +9,7 @@ import time
 import pytest
 from bagtest import BUNDLED, wait_exit
 from rosutil import wait_until
-from stackutil import ledger, stack_params
+from stackutil import explain, ledger, stack_params
 
 from par4_msgs.msg import PickEvent, WorldOutcome
 from par4_planner.bags.reader import read_bag
@@ -31,10 +31,10 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     assert len(ids) == 150
     # the world of test_stack_ros (joint-state gaps up to 50 ms judged), fed by the replay
     pf = stack_params(tmp_path, "ideal", {"source": "replay"})
-    ros_process("driver", params_file=pf, ready=r"active: control loop running")
+    driver = ros_process("driver", params_file=pf, ready=r"active: control loop running")
     ros_process("state", params_file=pf, ready=r"state node ready")
-    ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
-    ros_process("conveyor_sim", params_file=pf, ready=r"conveyor_sim ready: source replay")
+    planner = ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
+    sim = ros_process("conveyor_sim", params_file=pf, ready=r"conveyor_sim ready: source replay")
     node = ros_node("replay_stack_test")
     events: list[PickEvent] = []
     outcomes: list[WorldOutcome] = []
@@ -53,10 +53,19 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
         time.sleep(1.0)
     book = ledger(events, outcomes)
     print(book.summary())
-    for oid, verdict in sorted(book.world.items()):
-        if verdict != "placed":
-            why = [e.reason for e in events if e.object_id == oid and e.reason]
-            print(f"{oid}: world {verdict}, planner {book.final.get(oid)}: {why}")
+    # the story of every object not placed or not agreed on, for the failure messages
+    odd = sorted({o for o, v in book.world.items() if v != "placed"} | set(book.disagree))
+    story = (
+        explain(events, outcomes, odd)
+        + "\n"
+        + "\n".join(
+            line
+            for p in (driver, planner, sim)
+            for line in p.output.splitlines()
+            if "WARN" in line or "ERROR" in line or "vacuum" in line
+        )
+    )
+    print(story)
     assert set(book.world) <= ids, set(book.world) - ids
     # This VM's host stalls the machine for 150-330 ms now and then (a bare SCHED_FIFO loop
     # misses its deadlines by as much, bench_driver): the loop then reads no joint state for
@@ -69,8 +78,8 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     }
     print(f"releases the world could not see (joint-state gaps): {sorted(unseen)}")
     assert len(unseen) <= 2, sorted(unseen)
-    assert book.placed + len(unseen) >= 0.99 * len(ids), book.summary()
+    assert book.placed + len(unseen) >= 0.99 * len(ids), f"{book.summary()}\n{story}"
     # the ledger balances, and agrees with the world per object
     assert book.seen == set(book.final), book.seen ^ set(book.final)
-    assert book.disagree == [], [(o, book.final.get(o)) for o in book.disagree]
+    assert book.disagree == [], story
     assert len(set(book.wrong) - unseen) <= 1, book.wrong

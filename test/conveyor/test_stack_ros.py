@@ -286,8 +286,23 @@ def test_a_driver_restart_aborts_the_pick_in_progress_and_picking_resumes(
     def count(name: str) -> int:
         return sum(e.outcome_name == name for e in events)
 
+    def in_motion() -> bool:
+        """An object's cycle is with the driver, sent under 0.1 s ago (a 0.4 s cycle: the stop
+        lands in it). By its last event per object: a re-target is one more ``accepted`` event
+        of the same object, so counting accepted events against ended ones saw a cycle in motion
+        when none was (a CI run stopped the driver idle and waited for an abort in vain)."""
+        last: dict[str, PickEvent] = {}
+        for e in list(events):
+            last[e.object_id] = e
+        now = time.time()
+        return any(
+            e.outcome_name == "accepted"
+            and now - (e.header.stamp.sec + e.header.stamp.nanosec * 1e-9) < 0.1
+            for e in last.values()
+        )
+
     wait_until(lambda: count("picked") >= 2, 30, "two picks")
-    wait_until(lambda: count("accepted") > count("picked") + count("aborted"), 10, "in motion")
+    wait_until(in_motion, 10, "in motion")
     assert node.driver.stop() == 0  # Ctrl-C: a controlled stop, the process ends
     wait_until(lambda: count("aborted") >= 1, 15, "the pick in progress aborted")
     aborted = [e for e in events if e.outcome_name == "aborted"]
