@@ -48,6 +48,7 @@ from par4_driver.control.outcomes import CommandResult, Outcome
 from par4_driver.errors import Par4Error
 from par4_driver.hardware.interface import load_plugin
 from par4_driver.loop import protocol as pr
+from par4_driver.loop.clock import ClockOffset
 from par4_driver.loop.realtime import set_realtime_priority
 from par4_driver.model.config import load_robot_config
 
@@ -322,6 +323,7 @@ class _Loop:
         self.active = False
         self.running = True
         self.stats = LoopStats(self.period)
+        self.wall = ClockOffset()  # stamps in ROS time, immune to a stall between clock reads
         self.goals: dict[int, Goal] = {}
         self.next_id = 1
         self.n_events = 0
@@ -528,7 +530,7 @@ class _Loop:
             self.ctl.step(now)
             k += 1
             if k % js_every == 0 and self.ctl.measured is not None:
-                stamp = time.time_ns() - round((time.monotonic() - now) * 1e9)
+                stamp = self.wall.to_wall_ns(now)
                 q, qd, eff = self.ctl.measured
                 self.events.put(pr.JointStateEvent(stamp, q.tolist(), qd.tolist(), eff.tolist()))
             self._output_events()
@@ -558,7 +560,7 @@ class _Loop:
             goal = self.ctl.goal
             for t_mono, name, value in ev[self.n_events :]:
                 start = goal.plan.start if goal is not None else t_mono
-                stamp = time.time_ns() - round((time.monotonic() - t_mono) * 1e9)
+                stamp = self.wall.to_wall_ns(t_mono)
                 self.events.put(pr.OutputEvent(stamp, name, bool(value), max(t_mono - start, 0.0)))
             self.n_events = len(ev)
 

@@ -45,6 +45,7 @@ from par4_driver.control.validation import GoalBounds
 from par4_driver.errors import Par4Error
 from par4_driver.hardware.interface import available_plugins, load_plugin
 from par4_driver.loop import protocol as pr
+from par4_driver.loop.clock import ClockOffset
 from par4_driver.loop.process import GoalProxy, LoopClient, LoopSpec
 from par4_driver.model.config import JOINT_NAMES, default_config_path, load_robot_config
 from par4_driver.model.kinematics import Kinematics
@@ -95,6 +96,7 @@ class DriverNode(LifecycleNode):
 
     def __init__(self) -> None:
         super().__init__("par4_driver", automatically_declare_parameters_from_overrides=True)
+        self._ros_clock_offset = ClockOffset(lambda: self.get_clock().now().nanoseconds)
         defaults = {
             "robot_config": "",
             "hardware.plugin": "mock",
@@ -408,14 +410,10 @@ class DriverNode(LifecycleNode):
         return plan, now_mono
 
     def _ros_minus_monotonic(self) -> float:
-        """ROS time − monotonic time [s], read tightly (the best of three readings)."""
-        best = (np.inf, 0.0)
-        for _ in range(3):
-            m1 = time.monotonic()
-            r = self.get_clock().now().nanoseconds * 1e-9
-            m2 = time.monotonic()
-            best = min(best, (m2 - m1, r - 0.5 * (m1 + m2)))
-        return best[1]
+        """ROS time − monotonic time [s] (``ClockOffset``: read tightly, kept, refreshed each
+        second; the best of three fresh readings per goal was wrong by a whole stall when all
+        three were preempted, and a goal's start maps through it)."""
+        return self._ros_clock_offset.offset_ns() * 1e-9
 
     def _submit(self, plan, now: float) -> GoalProxy:
         loop = self.loop
