@@ -362,8 +362,15 @@ class Controller:
             # robot idle in a gap of the chain must not start a later goal before them (the
             # earlier one preempted it when it fell due: the preemptions under load).
             future = plan.start > now + 2 * self.params.period
+            # A re-plan of a queued slot goes to the queue however near its start (within two
+            # periods it was activated at once: the running goal handed over early and the
+            # queued original preempted its own re-plan at its start).
+            requeue = any(
+                self._same_stamp(g.stamp, goal.stamp) and self._same_slot(g.plan, plan)
+                for g in self.queue
+            )
             if (
-                future
+                (future or requeue)
                 and (self.mode is Mode.EXECUTING or self.queue)
                 and not self._replans_active(goal)
             ):
@@ -584,12 +591,16 @@ class Controller:
         self.goal, self.motion = goal, motion
         goal.started_at = plan.start
         self.mode = Mode.EXECUTING
-        self._next_output = 0
-        if replan:
-            # the outputs already due were switched by the goal it re-plans: not again, and
-            # not late (a vacuum closing when the re-plan arrives, wherever the tool is then)
-            elapsed = now - plan.start
-            self._next_output = sum(1 for o in plan.outputs if o[0] <= elapsed)
+        # The outputs already due when a goal is taken up in its past: a re-plan's were
+        # switched by the goal it re-plans, not again and not late (a vacuum closing when the
+        # re-plan arrives, wherever the tool is then). Any other goal taken up more than two
+        # periods into its schedule (a splice of a goal stamped in the past) does not switch
+        # them late either: a vacuum closing at the activation, far from where the plan closes
+        # it, grasps nothing or fails its grasp, and the object passes. Within two periods of
+        # the schedule, ``_step`` switches them one period late as after any late period.
+        elapsed = now - plan.start
+        skip = elapsed if replan else elapsed - 2 * self.params.period
+        self._next_output = sum(1 for o in plan.outputs if o[0] <= skip)
         self._goal_end_wait = None
 
     def _continues(self, plan: JointTrajectoryPlan, now: float) -> bool:

@@ -78,7 +78,17 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     }
     print(f"releases the world could not see (joint-state gaps): {sorted(unseen)}")
     assert len(unseen) <= 2, sorted(unseen)
-    assert book.placed + len(unseen) >= 0.99 * len(ids), f"{book.summary()}\n{story}"
+    # Counted apart too, at most 2: objects whose cycle the driver refused as starting late
+    # (LATE_START: the loop woke past the 2 ms start tolerance at its start, a host stall) and
+    # that were missed, not fitted in again before they left the window.
+    late = {
+        e.object_id
+        for e in events
+        if "LATE_START" in e.reason and book.world.get(e.object_id) != "placed"
+    }
+    print(f"objects lost to a late start: {sorted(late)}")
+    assert len(late) <= 2, f"{sorted(late)}\n{story}"
+    assert book.placed + len(unseen | late) >= 0.99 * len(ids), f"{book.summary()}\n{story}"
     # the ledger balances, and agrees with the world per object
     assert book.seen == set(book.final), book.seen ^ set(book.final)
     assert book.disagree == [], story

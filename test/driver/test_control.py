@@ -438,6 +438,30 @@ def test_a_replan_of_a_queued_slot_replaces_that_goal_only(dyn) -> None:
     assert log[k][1][0] - original == pytest.approx(2e-3, abs=1e-4)
 
 
+def test_a_replan_of_a_queued_slot_due_within_two_periods_replaces_it_in_the_queue(dyn) -> None:
+    """The re-plan of a queued slot that arrives less than two periods before the slot's start
+    (a re-target delayed by the machine) still replaces that queued goal only: the running goal
+    ends as planned and hands over, the re-plan runs in the slot, the chain after it stays. It
+    was activated at once instead: the running goal handed over 2 ms early, the queued original
+    stayed in the queue and then preempted its own re-plan at its start (an object picked by
+    the robot but counted aborted, the next one missed)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)  # running + 2 queued
+    t = run(ctl, t, starts[1] - 1.5 * DT, log)  # 1.5 periods before slot 1 starts
+    assert ctl.goal is goals[0]
+    assert ctl.queue == goals[1:]
+    newer = ctl.submit(plan_of(ctl, _bumped(back.samples, 2e-3), starts[1] + 3e-6), t)
+    assert goals[1].status is GoalStatus.PREEMPTED
+    assert goals[1].replanned
+    assert ctl.goal is goals[0]
+    assert ctl.queue == [newer, goals[2]]
+    t = run(ctl, t, starts[2] + go.duration + 0.05, log)
+    done = [goals[0], newer, goals[2]]
+    assert [g.status for g in done] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in done]
+    assert newer.started_at == pytest.approx(starts[1])
+    assert goals[2].started_at == pytest.approx(starts[2])
+
+
 def test_a_replan_of_the_active_goal_before_its_start_keeps_the_queue(dyn) -> None:
     """The active goal still waiting for its start (an idle robot holds it active): its slot's
     re-plan replaces it; the queued goals are not touched (they were all replaced before: a
@@ -486,6 +510,25 @@ def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> 
     q = np.array([e[1] for e in log[k0 - 5 : k0 + 100]])
     qd = np.array([e[2] for e in log[k0 - 5 : k0 + 100]])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+def test_a_goal_taken_up_in_its_past_does_not_switch_its_past_outputs_late(dyn) -> None:
+    """A goal that is not a re-plan of the running slot (stamped 1 ms off it: another slot for
+    the driver), spliced in a fifth into its schedule: its vacuum-on, due 10 % into it, is not
+    switched late at the splice (wherever the tool is then); its later output is, on time."""
+    ctl, go, _back, log, t, start = _at_pick(dyn)
+    ctl.cancel(ctl.goal, t)
+    ctl.queue.clear()
+    first = ctl.submit(plan_of(ctl, go.samples, start), t)
+    t = run(ctl, t, start + 0.2 * go.duration, log)
+    outs = [(0.1 * go.duration, "vacuum", True), (0.7 * go.duration, "vacuum", False)]
+    other = ctl.submit(plan_of(ctl, go.samples, start + 1e-3, outs), t)
+    assert first.status is GoalStatus.PREEMPTED
+    assert not first.replanned
+    assert ctl.goal is other
+    t = run(ctl, t, start + go.duration + 0.05, log)
+    assert other.status is GoalStatus.SUCCEEDED, other.message
+    assert [(round(tf / go.duration, 2), v) for tf, _, v in other.fired] == [(0.7, False)]
 
 
 def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
