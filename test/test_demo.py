@@ -63,6 +63,9 @@ def check_report(res: subprocess.CompletedProcess, report) -> tuple[dict[str, st
     # stall; bench_driver measures this VM's floor) and that could not be fitted in again before
     # they left the window. Every other object is placed but at most one.
     late = {oid for oid, ev in story.items() if any("LATE_START" in r for _, r in ev)}
+    # and the grasps and releases the world could not judge (no joint state around them: the
+    # loop stalled with the host), which it says in the verdict
+    late |= {oid for oid, (_, r) in why.items() if "could not be judged" in r or "unknown" in r}
     assert len(late) <= 2, f"{late}\n{story}"
     assert placed >= len(world) - 1 - len(late), f"{why}\n{story}\n{text[-3000:]}"
     return world, late

@@ -922,6 +922,7 @@ class World:
         self._objects: list[_Object] = []  # on the belt, attached, or left after the last frame
         self._attached: _Object | None = None
         self._vacuum = False
+        self._unjudged: list[float] = []  # vacuum-on switches no joint state let us judge [s]
         self._pending: list[tuple[float, int, bool]] = []  # (stamp, sequence, on)
         self._sequence = 0
         self._now = start
@@ -1144,6 +1145,17 @@ class World:
             obj.state, obj.left_time = _State.DONE, hit
             self.stats.passed += 1
             tries = f" after {obj.failed_grasps} failed grasp(s)" if obj.failed_grasps else ""
+            # a grasp the world could not judge (no joint state around it) while the object
+            # was on the belt: it may have been this one's; the verdict says so (a judge
+            # without evidence, not a pick known to have failed)
+            blind = [ts for ts in self._unjudged if obj.appear_time <= ts <= hit]
+            if blind:
+                tries += (
+                    f"; {len(blind)} vacuum-on switch(es) meanwhile could not be judged (no "
+                    f"joint state within {self.config.max_joint_gap} s), at t = "
+                    + ", ".join(f"{ts:.4f}" for ts in blind)
+                    + " s"
+                )
             out.append(
                 Verdict(
                     obj.name,
@@ -1153,6 +1165,7 @@ class World:
                 )
             )
         self._passes_checked = t
+        self._unjudged = [ts for ts in self._unjudged if ts >= t - 60.0]  # long off the belt
         out.sort(key=lambda v: v.time)
         return out
 
@@ -1274,6 +1287,7 @@ class World:
         c = self.config
         if tool is None:
             self.stats.unjudged_switches += 1
+            self._unjudged.append(t)
             notes.append(
                 f"vacuum on at t = {t:.4f} s not judged: no joint state within "
                 f"{c.max_joint_gap} s of it (history {self._history_span()})"

@@ -73,10 +73,15 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     # dropped, "where is unknown": a judge without evidence, not a pick the stack failed.
     # Counted apart, at most 2 of 150 (none since the driver stopped dropping the joint
     # states of a backlog, which made 4-5 of them in every run); every other one is placed.
+    # A grasp in such a gap is not judged either, and the object passes "unpicked" with the
+    # blind switch in its verdict: counted with them.
     unseen = {
-        o.object_id for o in outcomes if "no joint state" in o.reason and "unknown" in o.reason
+        o.object_id
+        for o in outcomes
+        if ("no joint state" in o.reason and "unknown" in o.reason)
+        or "could not be judged" in o.reason
     }
-    print(f"releases the world could not see (joint-state gaps): {sorted(unseen)}")
+    print(f"releases and grasps the world could not see (joint-state gaps): {sorted(unseen)}")
     assert len(unseen) <= 2, sorted(unseen)
     # Counted apart too, at most 2: objects whose cycle the driver refused as starting late
     # (LATE_START: the loop woke past the 2 ms start tolerance at its start, a host stall) and

@@ -442,7 +442,7 @@ def test_without_newer_joint_states_a_switch_is_extrapolated_after_grasp_wait(
 def test_a_vacuum_on_nothing_and_without_joint_states_is_logged_not_judged(
     kin: Kinematics,
 ) -> None:
-    world, _ = grasp_scene(kin)
+    world, oid = grasp_scene(kin)
     world.vacuum(1.0, True)  # no joint state at all
     up = world.advance(1.2)
     assert up.verdicts == ()
@@ -455,6 +455,19 @@ def test_a_vacuum_on_nothing_and_without_joint_states_is_logged_not_judged(
     assert any("no object within 30 mm" in n for n in up.notes)
     assert world.stats.unjudged_switches == 1
     assert world.stats.empty_grasps == 1
+    # the objects on the belt then pass with the blind switch in their verdict: the judge had
+    # no evidence (the one in reach may have been grasped); those that came later do not
+    world.vacuum(1.31, False)
+    feed_still(world, kin, PLACE_POSE, 1.305, 8.0)
+    verdicts = {v.object_id: v for v in run(world, 8.0)[1]}
+    assert verdicts[oid].outcome is Outcome.PASSED
+    assert "1 vacuum-on switch(es) meanwhile could not be judged" in verdicts[oid].reason
+    assert "t = 1.0000 s" in verdicts[oid].reason
+    c = world.config
+    crossing = (c.world_end - c.appear_at) / world.belt.speed(1.0)  # appear → world's end [s]
+    later = [v for v in verdicts.values() if v.time > 1.0 + crossing + 0.01]
+    assert later  # objects that appeared after the blind switch
+    assert not [v.object_id for v in later if "could not be judged" in v.reason]
 
 
 def test_the_request_tracker_asks_once_per_tracker_id_after_three_frames(kin: Kinematics) -> None:
