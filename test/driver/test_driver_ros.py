@@ -177,7 +177,9 @@ def test_adept_cycle_through_action(driver, dyn, fidelity) -> None:
     # no stamp: it started when the driver took it (ROS time), between sending and the result
     started = res.actual_start.sec + res.actual_start.nanosec * 1e-9
     assert t_send < started < t_done - b.duration + 0.01
-    assert len(client.feedback) >= 2  # 50 Hz feedback during a 0.12 s move
+    # 50 Hz feedback during a 0.12 s move; the feedback topic is not ordered with the result
+    # (under load the result came first, one feedback in)
+    wait_until(lambda: len(client.feedback) >= 2, 5, "feedback of the move")
     fb = client.feedback[-1]
     assert list(fb.joint_names) == JOINTS
     assert 0.0 < fb.progress <= 1.0
