@@ -81,6 +81,11 @@ class ControllerParams:
     # schedule slips) instead of preempting it: a late period or a slipped start upstream must
     # not turn back-to-back cycles into preemptions [s]
     queue_slip: float = 0.02
+    # a queued goal whose start a late period passed by up to this much starts on its schedule,
+    # spliced in (the correction fades over blend_time) instead of slipping: a cycle meets the
+    # belt on time after a host stall of a few ms (a slip beyond the client's start tolerance
+    # was refused, LATE_START, and its object lost) [s]; 0 = always slip
+    catch_up: float = 0.025
     # future-stamped goals held while one runs (a chain of cycles sent ahead: the deeper, the
     # more a slow or preempted client can fall behind without breaking the chain)
     queue_depth: int = 4
@@ -103,6 +108,7 @@ class ControllerParams:
         ("start_tolerance", 0.0, True),
         ("blend_time", 0.0, False),
         ("queue_slip", 0.0, True),
+        ("catch_up", 0.0, True),
         ("queue_depth", 1, True),
         ("following_error_limit", 0.0, False),
         ("stop_velocity", 0.0, False),
@@ -251,6 +257,7 @@ class Controller:
         self._goal_end_wait: float | None = None
         # a splice not yet sent to the drive: (the motion the drive still follows, splice time)
         self._unsent_splice: tuple[object, float] | None = None
+        self.caught_up = 0  # queued goals started on schedule after a late period (_catch_up)
         self.t_step = 0.0  # monotonic time of the latest step
         self._stop_reason = ""  # why the current controlled stop was started
         self.read_ok = False  # the latest hardware read succeeded
@@ -499,11 +506,12 @@ class Controller:
         ):
             plan.start = end
 
-    def _activate(self, goal: Goal, now: float) -> None:
+    def _activate(self, goal: Goal, now: float, on_schedule: bool = False) -> None:
         """Make ``goal`` the active one at ``now`` (raises GoalRejected as ``submit``).
 
         Whatever joins the robot's state to the plan is checked like the plan itself: the
-        lead-in to a first point later than t = 0, or the splice correction.
+        lead-in to a first point later than t = 0, or the splice correction. ``on_schedule``
+        (``_catch_up``): it starts at its stamp though that has passed, always through a splice.
         """
         plan = goal.plan
         q, qd, qdd = self.desired
@@ -519,7 +527,13 @@ class Controller:
             isinstance(m, SplicedTrajectory)
             and now >= m.plan.start + m.plan.duration - 2 * self.params.period
         )
-        if not moving and not plan.start_now and plan.start < now and self._begins_at(plan, q):
+        if (
+            not on_schedule
+            and not moving
+            and not plan.start_now
+            and plan.start < now
+            and self._begins_at(plan, q)
+        ):
             # A goal that arrives after its stamped start (a client or a machine that was
             # busy) and begins where the robot holds starts now from its first point: the
             # schedule slips, as for a late loop period. Sampling it at its late time instead
@@ -533,7 +547,7 @@ class Controller:
                 f"its start would fall {slip * 1e3:.1f} ms after its stamp (start_time_tolerance "
                 f"{plan.start_tolerance * 1e3:.1f} ms): a time-bound motion is not run late",
             )
-        if moving and ended and self._continues(plan, now):
+        if moving and ended and not on_schedule and self._continues(plan, now):
             # A hand-over: the running trajectory ended where this one begins, and this one
             # starts now (a period or a late period after its stamp). No correction to fade,
             # nothing new to check: the set-point follows the plan at the real time, as in any
@@ -750,11 +764,18 @@ class Controller:
         if pending is not None and due and not self._finish_first(now):
             self.queue.pop(0)
             # A late loop period must not skip the start of a queued goal (that would be a jump
-            # from where the previous goal left the robot): the schedule slips instead.
-            if now - pending.plan.start > self.params.period:
+            # from where the previous goal left the robot): up to ``catch_up`` late it starts on
+            # its schedule through a splice that passes its check; otherwise (or later) the
+            # schedule slips.
+            late = now - pending.plan.start
+            if late > self.params.period and not (
+                late <= self.params.catch_up and self._catch_up(pending, now)
+            ):
                 pending.plan.start = now
                 self._slip_queue(pending.plan)
-            if self.mode in (Mode.EXECUTING, Mode.IDLE):
+            if pending is self.goal:
+                pass  # caught up: it runs
+            elif self.mode in (Mode.EXECUTING, Mode.IDLE):
                 try:
                     self._activate(pending, now)
                 except GoalRejected as err:
@@ -793,6 +814,26 @@ class Controller:
             if self.mode is Mode.STOPPING:
                 self.mode = Mode.FAULT if self._stop_fault is not None else Mode.IDLE
                 self._finish_stopped_goal()
+
+    def _catch_up(self, goal: Goal, now: float) -> bool:
+        """Start the due ``goal`` on its schedule though a late period passed its start: spliced
+        in from the state the drive's command has now (the motion it followed through the late
+        period), the correction checked like any splice. False (nothing changed) when the
+        driver is not running goals or the splice is refused: the caller slips it instead."""
+        if self.mode not in (Mode.EXECUTING, Mode.IDLE):
+            return False
+        m = self.motion
+        saved = self.desired
+        if isinstance(m, SplicedTrajectory):
+            q, qd, qdd = (np.asarray(v, dtype=float) for v in m.sample(now)[:3])
+            self.desired = (q, qd, qdd)
+        try:
+            self._activate(goal, now, on_schedule=True)
+        except GoalRejected:
+            self.desired = saved
+            return False
+        self.caught_up += 1
+        return True
 
     def _finish_first(self, now: float) -> bool:
         """True while a due queued goal should let the running trajectory end (``queue_slip``)."""

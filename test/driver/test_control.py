@@ -201,12 +201,13 @@ def test_queued_goals_run_back_to_back(dyn) -> None:
     np.testing.assert_allclose(q[-1], back.samples.q[-1], atol=1e-9)
 
 
-@pytest.mark.parametrize("offset", [0.0, 0.37e-3, 4.2e-3])
+@pytest.mark.parametrize("offset", [0.0, 0.37e-3])
 def test_a_hand_over_follows_the_plan_without_a_splice_check(dyn, offset, monkeypatch) -> None:
     """A queued goal that continues the running one takes over with no correction and no
     re-check (the blend check cost 2–6 ms of a 1 ms period: an overrun at every back-to-back
-    cycle), whether the period falls on the junction, just after it, or a late period after
-    it (then the queued goal's schedule slips to that period: no jump)."""
+    cycle), whether the period falls on the junction or just after it. (A late period after
+    it starts it on schedule through a checked splice: ``test_a_queued_goal_a_late_period_
+    passed_starts_on_its_schedule``.)"""
     ctl, go, back, log, t, start = _at_pick(dyn)
     g1 = ctl.submit(plan_of(ctl, go.samples, start), t)
     g2 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
@@ -220,8 +221,7 @@ def test_a_hand_over_follows_the_plan_without_a_splice_check(dyn, offset, monkey
     assert calls == []
     assert isinstance(ctl.motion, SplicedTrajectory)
     assert ctl.motion.delta is None
-    # beyond one period late the queued goal's schedule slips: it starts from its first point
-    want = plan_of(ctl, back.samples, 0.0).sample(offset if offset <= DT else 0.0)
+    want = plan_of(ctl, back.samples, 0.0).sample(offset)
     for got, exp in zip(ctl.desired, want[:3], strict=True):
         np.testing.assert_allclose(got, exp, atol=1e-12)
     t = run(ctl, t, start + go.duration + back.duration + 0.05, log)
@@ -545,6 +545,53 @@ def test_a_slipped_queued_goal_takes_its_chain_along(dyn) -> None:
     assert goals[2].plan.start == pytest.approx(t + back.duration)
     t = run(ctl, t, goals[2].plan.start + go.duration + 0.05, log)
     assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+
+
+@pytest.mark.parametrize("late", [0.002, 0.005, 0.012])
+def test_a_queued_goal_a_late_period_passed_starts_on_its_schedule(dyn, late) -> None:
+    """A period ``late`` s late at a queued goal's start (a host stall, within catch_up): the
+    goal starts on its schedule, spliced in: no slip (a cycle that meets the belt on time; a
+    slip beyond the client's start tolerance was refused, LATE_START), no jump, on its plan
+    once the blend is over, and the chain after it keeps its starts."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    for g in goals:
+        g.plan.start_tolerance = 0.002  # the planner's 2 ms
+    t = run(ctl, t, starts[1] - DT, log)
+    k0 = len(log)
+    t = starts[1] + late  # the late period
+    ctl.step(t)
+    log.append((t, ctl.desired[0].copy(), ctl.desired[1].copy()))
+    assert ctl.goal is goals[1], goals[1].message
+    assert ctl.caught_up == 1
+    assert goals[1].plan.start == pytest.approx(starts[1])
+    assert goals[1].started_at == pytest.approx(starts[1])
+    assert goals[2].plan.start == pytest.approx(starts[2])
+    t = run(ctl, t, starts[2] + go.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+    # no jump at the splice: the set-point moves by what its speed allows (the late step
+    # spans the whole late period)
+    q = np.array([e[1] for e in log[k0 - 3 : k0 + 80]])
+    qd = np.array([e[2] for e in log[k0 - 3 : k0 + 80]])
+    tl = np.array([e[0] for e in log[k0 - 3 : k0 + 80]])
+    step = np.abs(np.diff(q, axis=0)).max(axis=1)
+    assert np.all(step <= np.abs(qd).max() * np.diff(tl) * 1.05 + 1e-9)
+    # on the plan, on schedule, once the blend is over
+    tb = starts[1] + late + ctl.params.blend_time + 2 * DT  # the blend starts at the late step
+    kb = int(np.argmin(np.abs(np.array([e[0] for e in log]) - tb)))
+    want = goals[1].plan.sample(log[kb][0] - starts[1])[0]
+    np.testing.assert_allclose(log[kb][1], want, atol=1e-9)
+
+
+def test_catch_up_zero_slips_as_before(dyn) -> None:
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    ctl.set_params(replace(ctl.params, catch_up=0.0))
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    t = run(ctl, t, starts[1] - DT, log)
+    t = starts[1] + 0.005
+    ctl.step(t)
+    assert goals[1].plan.start == pytest.approx(t)
+    assert ctl.caught_up == 0
 
 
 def test_a_watchdog_stop_after_a_stall_starts_from_the_motion_now(dyn) -> None:
