@@ -37,11 +37,12 @@ def check_report(res: subprocess.CompletedProcess, report) -> tuple[dict[str, st
     assert "== summary" in text
     assert "placed (world)" in text
     assert "picks/min" in text  # the progress line
+    tail = text[-4000:]  # the summary and the processes' ends: why a figure had no data
     for name in ("index.html", "summary.md", "picks.png", "cycle_time.png", "torques.png",
                  "tool_path.png", "interception_error.png"):  # fmt: skip
         path = report / name
-        assert path.is_file(), name
-        assert path.stat().st_size > 1000, name
+        assert path.is_file(), f"{name}\n{tail}"
+        assert path.stat().st_size > 1000, f"{name}\n{tail}"
     assert "outcome obj1:" in (report / "logs" / "conveyor_sim.log").read_text()
     html = (report / "index.html").read_text()
     for k_fig, title in enumerate(FIGURES, start=1):
