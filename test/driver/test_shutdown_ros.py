@@ -14,7 +14,7 @@ import time
 
 import pytest
 from driver_helpers import params_file
-from rosutil import REPO
+from rosutil import REPO, wait_until
 
 # a real rclpy node whose timer callback is interrupted by a signal the way rclpy's message
 # conversion is: the KeyboardInterrupt raised inside it comes out as a RuntimeError
@@ -82,3 +82,22 @@ def test_driver_and_state_stop_cleanly_on(ros_process, tmp_path, sig) -> None:
     time.sleep(0.5)
     with pytest.raises(ProcessLookupError):
         os.kill(loop_pid, 0)
+
+
+def test_a_ctrl_c_with_a_goal_in_flight_ends_the_driver_without_errors(driver, dyn) -> None:
+    """Ctrl-C while a goal runs: status 0, and no error (the goal's feedback was published
+    from an executor thread after rclpy had shut the context down: an RCLError traceback and
+    "Failed to publish feedback" at every such Ctrl-C)."""
+    from driver_helpers import adept_from_home, trajectory_msg
+
+    client = driver(hardware={"fidelity": "ideal"}, with_state=False)
+    a, _ = adept_from_home(dyn)
+    handle = client.send(trajectory_msg(a.samples))
+    wait_until(lambda: len(client.feedback) >= 1, 5, "feedback of the goal")
+    assert not handle.get_result_async().done()
+    proc = client.process
+    os.killpg(proc.proc.pid, signal.SIGINT)
+    proc.proc.wait(15)
+    assert proc.proc.returncode == 0, proc.output
+    for bad in ("Traceback", "ERROR", "RCLError", "Failed to publish"):
+        assert bad not in proc.output, proc.output

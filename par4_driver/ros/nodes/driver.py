@@ -17,6 +17,7 @@ cleanup and shutdown stop the robot and end it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
@@ -489,6 +491,11 @@ class DriverNode(LifecycleNode):
         fb.joint_names = list(self.joint_names)
         cancel_sent = False
         while not goal.done.wait(0.02):
+            if not self.context.ok():
+                # Ctrl-C / SIGTERM: rclpy shut the context down (the cleanup stops the loop,
+                # which stops the robot); nothing can be published any more, the feedback
+                # raised an RCLError from this thread at every Ctrl-C with a goal in flight
+                return self._end_unpublished(handle, result)
             if handle.is_cancel_requested and not cancel_sent and self.loop is not None:
                 try:
                     self.loop.cancel(goal)
@@ -506,7 +513,12 @@ class DriverNode(LifecycleNode):
                     np.subtract(desired[0], actual[0]), np.subtract(desired[1], actual[1])
                 )
                 fb.progress = goal.progress
-                handle.publish_feedback(fb)
+                try:
+                    handle.publish_feedback(fb)
+                except RCLError:
+                    if self.context.ok():
+                        raise
+                    return self._end_unpublished(handle, result)
         result.error_code, result.error_string = int(goal.code), goal.message
         result.max_following_error = [float(v) for v in goal.max_error]
         result.final_error = [float(v) for v in goal.final_error]
@@ -514,6 +526,15 @@ class DriverNode(LifecycleNode):
             ns = round((goal.started_at + self._ros_minus_monotonic()) * 1e9)
             result.actual_start.sec, result.actual_start.nanosec = divmod(ns, 10**9)
         self._finish(handle, goal)
+        return result
+
+    @staticmethod
+    def _end_unpublished(handle, result):
+        """The goal's end while shutting down: aborted, as far as rclpy can still say so."""
+        result.error_code = int(ResultCode.NOT_ACTIVE)
+        result.error_string = "the driver is shutting down (the robot is stopped)"
+        with contextlib.suppress(RCLError):
+            handle.abort()
         return result
 
     @staticmethod
