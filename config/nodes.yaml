@@ -23,10 +23,11 @@ par4_driver:
     blend_time: 0.05                 # splice fade-out of a preempting goal [s]
     queue_slip: 0.02                 # a queued goal due < this before the running one ends waits
                                      # for its end (schedule slips) instead of preempting it [s]
-    catch_up: 0.025                  # a queued goal whose start a late loop period (host stall)
-                                     # passed by up to this starts on its schedule through a
+    catch_up: 0.025                  # a time-bound goal (start_time_tolerance > 0) whose start
+                                     # passed by up to this, by a late loop period (host stall)
+                                     # or a late arrival, starts on its schedule through a
                                      # checked splice, not late [s]; later, or refused: it slips
-                                     # (LATE_START beyond the goal's start_time_tolerance); 0 = off
+                                     # (LATE_START beyond its start_time_tolerance); 0 = off
     queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
                                      # ahead); a goal replaces the queued ones starting at or
                                      # after it (one for the same slot: same stamp within half a

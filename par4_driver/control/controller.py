@@ -383,6 +383,18 @@ class Controller:
             ):
                 self._enqueue(goal)
                 return goal
+            # a time-bound goal that arrives up to ``catch_up`` after its start (sent late, or
+            # validated slowly on a loaded machine) starts on its schedule through a checked
+            # splice, as a queued one after a late period does; if refused, it slips (LATE_START
+            # beyond its start_time_tolerance); a goal with no start tolerance slips (gently)
+            late = now - plan.start
+            if (
+                not plan.start_now
+                and math.isfinite(plan.start_tolerance)
+                and self.params.period < late <= self.params.catch_up
+                and self._catch_up(goal, now)
+            ):
+                return goal
             self._activate(goal, now)
             return goal
 
@@ -557,7 +569,7 @@ class Controller:
         elif plan.t[0] > 0 and plan.start >= now - 1e-9:
             plan.set_lead_in(q, qd, qdd)  # interpolate from where the robot is
             self.checker.check_lead_in(plan, qd)
-        elif moving:
+        elif moving or on_schedule:  # on schedule: the splice check is the judge
             splice = (q.copy(), qd.copy(), qdd.copy())
         else:
             q0 = plan.sample(max(now - plan.start, 0.0))[0]
@@ -764,12 +776,14 @@ class Controller:
         if pending is not None and due and not self._finish_first(now):
             self.queue.pop(0)
             # A late loop period must not skip the start of a queued goal (that would be a jump
-            # from where the previous goal left the robot): up to ``catch_up`` late it starts on
-            # its schedule through a splice that passes its check; otherwise (or later) the
-            # schedule slips.
+            # from where the previous goal left the robot): a time-bound one (a finite start
+            # tolerance) up to ``catch_up`` late starts on its schedule through a splice that
+            # passes its check; otherwise the schedule slips.
             late = now - pending.plan.start
             if late > self.params.period and not (
-                late <= self.params.catch_up and self._catch_up(pending, now)
+                late <= self.params.catch_up
+                and math.isfinite(pending.plan.start_tolerance)
+                and self._catch_up(pending, now)
             ):
                 pending.plan.start = now
                 self._slip_queue(pending.plan)

@@ -583,6 +583,27 @@ def test_a_queued_goal_a_late_period_passed_starts_on_its_schedule(dyn, late) ->
     np.testing.assert_allclose(log[kb][1], want, atol=1e-9)
 
 
+@pytest.mark.parametrize("late", [0.004, 0.02])
+def test_a_goal_that_arrives_late_at_an_idle_robot_starts_on_its_schedule(dyn, late) -> None:
+    """A goal that reaches the idle robot ``late`` s after its stamp (validated slowly on a
+    loaded machine; within catch_up): it starts on its schedule through a splice instead of
+    slipping past its 2 ms start tolerance (LATE_START: its object lost), without a jump."""
+    ctl, go, _back, log, t, _start = _at_pick(dyn)
+    t = run(ctl, t, t + 0.6, log)  # the goal tolerance is met: idle
+    assert ctl.mode.value == "idle"
+    plan = plan_of(ctl, go.samples, t - late)
+    plan.start_tolerance = 0.002
+    k0 = len(log)
+    g = ctl.submit(plan, t)
+    assert g.plan.start == pytest.approx(t - late)
+    assert ctl.caught_up == 1
+    t = run(ctl, t, t + go.duration + 0.05, log)
+    assert g.status is GoalStatus.SUCCEEDED, g.message
+    q = np.array([e[1] for e in log[k0 - 3 : k0 + 80]])
+    qd = np.array([e[2] for e in log[k0 - 3 : k0 + 80]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
 def test_catch_up_zero_slips_as_before(dyn) -> None:
     ctl, go, back, log, t, start = _at_pick(dyn)
     ctl.set_params(replace(ctl.params, catch_up=0.0))
@@ -714,8 +735,9 @@ def test_a_time_bound_goal_is_not_run_late_and_the_robot_stays(dyn) -> None:
     period at a queued start) ends LATE_START without moving the robot; the next goal of
     the chain, which begins where the robot still is, runs at its own stamp."""
     ctl, go, back, log, t, start = _at_pick(dyn)
-    # 1. arriving 10 ms after its stamp, 4 ms allowed: refused at once, the robot holds
-    late = plan_of(ctl, go.samples, t - 0.01)
+    # 1. arriving 40 ms after its stamp (beyond catch_up), 4 ms allowed: refused at once, the
+    # robot holds
+    late = plan_of(ctl, go.samples, t - 0.04)
     late.start_tolerance = 0.004
     with pytest.raises(GoalRejected) as err:
         ctl.submit(late, t)
