@@ -604,6 +604,59 @@ def test_a_goal_that_arrives_late_at_an_idle_robot_starts_on_its_schedule(dyn, l
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
 
 
+@pytest.fixture(scope="module")
+def conveyor_cycles(dyn):
+    """Two back-to-back time-optimal conveyor cycles as the planner sends them (0.5 m/s belt,
+    0.1 kg payload, the node's 4 mm grid), from the place station: the chain to catch up."""
+    from par4_driver.model.dynamics import Dynamics
+    from par4_planner.conveyor.belt import BeltConfig, BeltEstimator
+    from par4_planner.conveyor.intercept import CycleConfig, CyclePlanner
+    from par4_planner.conveyor.tracking import Detection, Tracker
+
+    robot = dyn.config.with_payload(0.1)
+    pdyn = Dynamics(robot)
+    opts = MoveOptions(law=Law.TIME_OPTIMAL, rise=0.02, corner=0.025, topp_step=4e-3)
+    cp = CyclePlanner(robot, CycleConfig(options=opts), pdyn)
+    belt = BeltEstimator(BeltConfig())
+    for k in range(30):
+        belt.update(100.0 + 0.01 * k, 0.5 * 0.01 * k, 0.5, True)
+    plans, t_ready = [], 100.4
+    for k, (x, y, yaw) in enumerate([(-0.70, 0.08, 0.4), (-0.55, -0.10, -2.0)]):
+        det = Detection(f"o{k}", "box", 100.25, (x, y, -0.70), yaw, 0.125)
+        track, _ = Tracker(belt).update(det)
+        plans.append(cp.plan(track, belt, 0.5, t_ready))
+        t_ready = plans[-1].t_end
+    return plans
+
+
+@pytest.mark.parametrize("fidelity", ["ideal", "servo"])
+@pytest.mark.parametrize("late", [0.002, 0.008, 0.024])
+def test_real_conveyor_cycles_catch_up_after_a_late_period(dyn, conveyor_cycles, fidelity, late):
+    """The planner's own cycles (time-optimal: their starts are at the limits) chained with a
+    2 ms start tolerance, a period ``late`` s late at the second one's start: it is caught up
+    (on schedule, the splice within every limit) and both succeed on the mock."""
+    p0, p1 = conveyor_cycles
+    ctl, _ = make(dyn, fidelity)
+    to_place = plan_move(
+        dyn.config, np.array([0.0, 0.0, -0.625, 0.0]), p0.samples.X[0], MoveOptions(), dynamics=dyn
+    )
+    ctl.submit(plan_of(ctl, to_place.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, to_place.duration + 0.02, [])
+    offset = t + 0.01 - p0.t_start  # the planner's times on the controller's clock
+    goals = []
+    for p in (p0, p1):
+        plan = plan_of(ctl, p.samples, p.t_start + offset, p.outputs)
+        plan.start_tolerance = 0.002
+        goals.append(ctl.submit(plan, t))
+    start1 = goals[1].plan.start
+    t = run(ctl, t, start1 - DT, [])
+    ctl.step(start1 + late)
+    assert ctl.caught_up == 1, goals[1].message
+    assert goals[1].plan.start == pytest.approx(p1.t_start + offset)
+    run(ctl, start1 + late, start1 + p1.duration + 0.1, [])
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 2, [g.message for g in goals]
+
+
 def test_catch_up_zero_slips_as_before(dyn) -> None:
     ctl, go, back, log, t, start = _at_pick(dyn)
     ctl.set_params(replace(ctl.params, catch_up=0.0))
