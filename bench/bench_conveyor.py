@@ -53,6 +53,7 @@ from par4_planner.ros.qos import EVENTS_QOS
 
 REPO = Path(__file__).resolve().parent.parent
 FINAL = {"picked", "missed", "rejected", "aborted"}
+DRIVER: dict[str, float] = {}  # driver parameters over config/nodes.yaml (--driver)
 
 
 def params(tmp: Path, fidelity: str, planner: dict, sim: dict) -> Path:
@@ -60,6 +61,7 @@ def params(tmp: Path, fidelity: str, planner: dict, sim: dict) -> Path:
     d = data["par4_driver"]["ros__parameters"]
     d["auto_start"] = True
     d["hardware"]["fidelity"] = fidelity
+    d.update(DRIVER)
     data["par4_planner"]["ros__parameters"].update(planner)
     w = data["par4_conveyor_sim"]["ros__parameters"]
     w.update({**sim, "belt_speed": 0.0})  # started once the nodes are up (start_belt)
@@ -321,10 +323,17 @@ def main() -> int:
     ap.add_argument("--name", default="", help="result file bench/results/NAME.json")
     ap.add_argument("--verbose", action="store_true", help="why each unplaced object failed")
     ap.add_argument(
+        "--driver", default="", metavar="K=V,...",
+        help="driver parameters over config/nodes.yaml, e.g. catch_up=0 (the slip it replaced)",
+    )  # fmt: skip
+    ap.add_argument(
         "--planning", type=int, default=0, metavar="N",
         help="only the planning-time study (N cycles per law, no ROS)",
     )  # fmt: skip
     args = ap.parse_args()
+    for item in filter(None, args.driver.split(",")):
+        key, _, value = item.partition("=")
+        DRIVER[key.strip()] = float(value)
     dyn = Dynamics(load_robot_config())
     if args.planning:
         planning_study(dyn, args.planning, args.belt_speed)
@@ -393,7 +402,7 @@ def main() -> int:
             f"belt centre line, law {args.law}; anchors: ABB IRB 360 150 cycles/min, Par4 "
             "prototype 240 Adept cycles/min; targets: >= 99.5 % at 150 ppm evenly spaced "
             "(servo), error p99 <= 0.5 mm ideal / 1 mm servo, planning p99 <= 10 ms, "
-            "lookahead >= FIFO"
+            "lookahead >= FIFO" + (f"; driver parameters {DRIVER}" if DRIVER else "")
         ),
     )
     return 0
