@@ -588,6 +588,11 @@ class Controller:
         if splice is not None:
             self._check_splice(motion, now, moving)
         prev = self.goal
+        if prev is not None and not prev.done.is_set() and isinstance(m, SplicedTrajectory):
+            # the outputs the goal it replaces was due to switch by now, when a late period
+            # spanned them and this takeover (its vacuum-off just before the junction: lost, the
+            # object was carried to the next cycle's release and that cycle's object passed)
+            self._fire_outputs(prev, m.plan, now - m.plan.start, now)
         if prev is not None and not prev.done.is_set() and ended:
             # The previous trajectory ran to its end (it may be waiting for its goal tolerance):
             # a goal taking over there is a hand-over, not a preemption. Back-to-back motion
@@ -811,15 +816,7 @@ class Controller:
             tau = now - plan.start
             if goal is not None:
                 goal.progress = float(np.clip(tau / max(plan.duration, 1e-9), 0.0, 1.0))
-                while (
-                    self._next_output < len(plan.outputs)
-                    and plan.outputs[self._next_output][0] <= tau
-                ):
-                    _, name, value = plan.outputs[self._next_output]
-                    self.outputs[name] = value
-                    self.output_events.append((now, name, value))
-                    goal.fired.append((tau, name, value))
-                    self._next_output += 1
+                self._fire_outputs(goal, plan, tau, now)
             if tau >= plan.duration:
                 self._end_of_trajectory(now)
         elif now >= m.end:
@@ -828,6 +825,15 @@ class Controller:
             if self.mode is Mode.STOPPING:
                 self.mode = Mode.FAULT if self._stop_fault is not None else Mode.IDLE
                 self._finish_stopped_goal()
+
+    def _fire_outputs(self, goal: Goal, plan: JointTrajectoryPlan, tau: float, now: float) -> None:
+        """Switch at ``now`` [s] ``goal``'s outputs due by ``tau`` [s into ``plan``], not yet."""
+        while self._next_output < len(plan.outputs) and plan.outputs[self._next_output][0] <= tau:
+            _, name, value = plan.outputs[self._next_output]
+            self.outputs[name] = value
+            self.output_events.append((now, name, value))
+            goal.fired.append((tau, name, value))
+            self._next_output += 1
 
     def _catch_up(self, goal: Goal, now: float) -> bool:
         """Start the due ``goal`` on its schedule though a late period passed its start: spliced

@@ -657,6 +657,29 @@ def test_real_conveyor_cycles_catch_up_after_a_late_period(dyn, conveyor_cycles,
     assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 2, [g.message for g in goals]
 
 
+@pytest.mark.parametrize("catch_up", [0.025, 0.0])
+def test_a_late_period_across_a_junction_still_switches_the_outputs_due_before_it(
+    dyn, catch_up
+) -> None:
+    """A 22 ms late period that spans a cycle's vacuum-off (20 ms before its end) and the next
+    cycle's start: the vacuum-off is still switched, at the takeover, before the next goal runs
+    (it was lost: the world saw the vacuum stay on, the object carried to the next release and
+    the next object pass), whether the next goal catches up or slips."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    ctl.set_params(replace(ctl.params, catch_up=catch_up))
+    outs = [(0.3 * go.duration, "vacuum", True), (go.duration - 0.02, "vacuum", False)]
+    g0 = ctl.submit(plan_of(ctl, go.samples, start, outs), t)
+    g1 = ctl.submit(plan_of(ctl, back.samples, start + go.duration), t)
+    t = run(ctl, t, start + go.duration - 0.021, log)
+    assert [v for _, _, v in g0.fired] == [True]
+    t = start + go.duration + 0.001  # the late period
+    ctl.step(t)
+    assert ctl.goal is g1
+    assert [v for _, _, v in g0.fired] == [True, False]
+    assert ctl.outputs["vacuum"] is False
+    assert ctl.output_events[-1] == (t, "vacuum", False)
+
+
 def test_catch_up_zero_slips_as_before(dyn) -> None:
     ctl, go, back, log, t, start = _at_pick(dyn)
     ctl.set_params(replace(ctl.params, catch_up=0.0))
