@@ -805,6 +805,10 @@ class Controller:
                     ResultCode.NOT_ACTIVE,
                     f"driver {self.mode.value} when the goal was due ({self.reason})",
                 )
+            # a splice made here reaches the drive with this very step's write: it is not
+            # "unsent" (re-anchoring it on the motion it replaced after a second late period
+            # refused a good catch-up splice, stopped the robot and faulted it: a CI run)
+            self._unsent_splice = None
         m = self.motion
         if m is None:
             return

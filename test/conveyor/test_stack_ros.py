@@ -124,6 +124,21 @@ def test_a_belt_speed_change_re_targets_the_cycles_sent(stack) -> None:
         max_objects=n_objects,
     )
     wait_until(lambda: len(outcomes) >= 4, 40, "the first verdicts")
+
+    def sent_far_ahead() -> bool:
+        """A cycle with the driver whose pick is over 0.45 s away: it starts after the planner's
+        re-target margin (a change when none was left to re-aim re-targeted nothing: a CI run)."""
+        last: dict[str, PickEvent] = {}
+        for e in list(events):
+            last[e.object_id] = e
+        now = time.time()
+        return any(
+            e.outcome_name == "accepted"
+            and e.planned_pick_time.sec + e.planned_pick_time.nanosec * 1e-9 > now + 0.45
+            for e in last.values()
+        )
+
+    wait_until(sent_far_ahead, 20, "a cycle sent well ahead")
     set_param(node, "par4_conveyor_sim", "belt_speed", 0.508)
     wait_until(lambda: len(outcomes) >= n_objects, 60, f"the world's verdict on {n_objects}")
     time.sleep(0.5)

@@ -680,6 +680,33 @@ def test_a_late_period_across_a_junction_still_switches_the_outputs_due_before_i
     assert ctl.output_events[-1] == (t, "vacuum", False)
 
 
+def test_a_second_late_period_after_a_catch_up_keeps_the_splice(dyn, conveyor_cycles) -> None:
+    """A catch-up splice is written in the step that makes it; a second late period right
+    after it must not re-anchor it on the motion it replaced (that refused it, stopped the robot
+    with a following-error fault and lost 17 objects in a CI run)."""
+    p0, p1 = conveyor_cycles
+    ctl, _ = make(dyn, "ideal")
+    to_place = plan_move(
+        dyn.config, np.array([0.0, 0.0, -0.625, 0.0]), p0.samples.X[0], MoveOptions(), dynamics=dyn
+    )
+    ctl.submit(plan_of(ctl, to_place.samples, 0.0), 0.0)
+    t = run(ctl, 0.0, to_place.duration + 0.02, [])
+    offset = t + 0.01 - p0.t_start
+    goals = []
+    for p in (p0, p1):
+        plan = plan_of(ctl, p.samples, p.t_start + offset, p.outputs)
+        plan.start_tolerance = 0.002
+        goals.append(ctl.submit(plan, t))
+    start1 = goals[1].plan.start
+    t = run(ctl, t, start1 - DT, [])
+    ctl.step(start1 + 0.012)  # late: caught up
+    assert ctl.caught_up == 1
+    ctl.step(start1 + 0.030)  # late again, at once
+    assert ctl.mode is Mode.EXECUTING, ctl.reason
+    run(ctl, start1 + 0.030, start1 + p1.duration + 0.1, [])
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 2, [g.message for g in goals]
+
+
 def test_catch_up_zero_slips_as_before(dyn) -> None:
     ctl, go, back, log, t, start = _at_pick(dyn)
     ctl.set_params(replace(ctl.params, catch_up=0.0))
