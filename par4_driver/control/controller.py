@@ -81,10 +81,11 @@ class ControllerParams:
     # schedule slips) instead of preempting it: a late period or a slipped start upstream must
     # not turn back-to-back cycles into preemptions [s]
     queue_slip: float = 0.02
-    # a queued goal whose start a late period passed by up to this much starts on its schedule,
-    # spliced in (the correction fades over blend_time) instead of slipping: a cycle meets the
-    # belt on time after a host stall of a few ms (a slip beyond the client's start tolerance
-    # was refused, LATE_START, and its object lost) [s]; 0 = always slip
+    # a time-bound goal (finite start tolerance, first point at t = 0) whose start a late period
+    # or its own late arrival passed by up to this much starts on its schedule, spliced in (the
+    # correction fades over blend_time, checked) instead of slipping: a cycle meets the belt on
+    # time after a host stall of a few ms (a slip beyond the client's start tolerance was
+    # refused, LATE_START, and its object lost) [s]; 0 = always slip
     catch_up: float = 0.025
     # future-stamped goals held while one runs (a chain of cycles sent ahead: the deeper, the
     # more a slow or preempted client can fall behind without breaking the chain)
@@ -844,8 +845,8 @@ class Controller:
         in from the state the drive's command has now (the motion it followed through the late
         period), the correction checked like any splice. False (nothing changed) when the
         driver is not running goals or the splice is refused: the caller slips it instead."""
-        if self.mode not in (Mode.EXECUTING, Mode.IDLE):
-            return False
+        if self.mode not in (Mode.EXECUTING, Mode.IDLE) or goal.plan.t[0] > 0:
+            return False  # (a first point after t = 0 has its lead-in from the robot's state)
         m = self.motion
         saved = self.desired
         if isinstance(m, SplicedTrajectory):
