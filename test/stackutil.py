@@ -75,6 +75,15 @@ def ledger(events: Sequence, outcomes: Sequence) -> Ledger:
     return Ledger(world, final, seen, disagree, wrong)
 
 
+def last_events(events: Sequence) -> dict:
+    """Each object's newest ``pick_events`` event (a re-target is one more ``accepted`` of the
+    same object: count states per object, not events)."""
+    last: dict = {}
+    for e in list(events):  # a copy: the subscription appends meanwhile
+        last[e.object_id] = e
+    return last
+
+
 def explain(events: Sequence, outcomes: Sequence, object_ids: Sequence[str]) -> str:
     """Each object's story, for a failure message that can be read in a CI log: the world's
     verdicts with their reasons and errors, and the planner's events with theirs."""

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 from rosutil import set_parameter, wait_until
-from stackutil import FINAL, ledger, stack_params
+from stackutil import FINAL, last_events, ledger, stack_params
 
 from par4_msgs.msg import PickEvent, WorldOutcome
 from par4_msgs.srv import RequestPick
@@ -128,14 +128,11 @@ def test_a_belt_speed_change_re_targets_the_cycles_sent(stack) -> None:
     def sent_far_ahead() -> bool:
         """A cycle with the driver whose pick is over 0.45 s away: it starts after the planner's
         re-target margin (a change when none was left to re-aim re-targeted nothing: a CI run)."""
-        last: dict[str, PickEvent] = {}
-        for e in list(events):
-            last[e.object_id] = e
         now = time.time()
         return any(
             e.outcome_name == "accepted"
             and e.planned_pick_time.sec + e.planned_pick_time.nanosec * 1e-9 > now + 0.45
-            for e in last.values()
+            for e in last_events(events).values()
         )
 
     wait_until(sent_far_ahead, 20, "a cycle sent well ahead")
@@ -306,14 +303,11 @@ def test_a_driver_restart_aborts_the_pick_in_progress_and_picking_resumes(
         lands in it). By its last event per object: a re-target is one more ``accepted`` event
         of the same object, so counting accepted events against ended ones saw a cycle in motion
         when none was (a CI run stopped the driver idle and waited for an abort in vain)."""
-        last: dict[str, PickEvent] = {}
-        for e in list(events):
-            last[e.object_id] = e
         now = time.time()
         return any(
             e.outcome_name == "accepted"
             and now - (e.header.stamp.sec + e.header.stamp.nanosec * 1e-9) < 0.1
-            for e in last.values()
+            for e in last_events(events).values()
         )
 
     wait_until(lambda: count("picked") >= 2, 30, "two picks")

@@ -629,27 +629,36 @@ def conveyor_cycles(dyn):
     return plans
 
 
-@pytest.mark.parametrize("fidelity", ["ideal", "servo"])
-@pytest.mark.parametrize("late", [0.002, 0.008, 0.024])
-def test_real_conveyor_cycles_catch_up_after_a_late_period(dyn, conveyor_cycles, fidelity, late):
-    """The planner's own cycles (time-optimal: their starts are at the limits) chained with a
-    2 ms start tolerance, a period ``late`` s late at the second one's start: it is caught up
-    (on schedule, the splice within every limit) and both succeed on the mock."""
-    p0, p1 = conveyor_cycles
+def _chained_at_place(dyn, cycles, fidelity: str):
+    """A controller at ``fidelity`` moved to the place station, the two conveyor ``cycles``
+    queued back to back with the planner's 2 ms start tolerance, run to one period before the
+    second one's start: (controller, goals, offset of the planner's times on its clock)."""
+    p0 = cycles[0]
     ctl, _ = make(dyn, fidelity)
     to_place = plan_move(
         dyn.config, np.array([0.0, 0.0, -0.625, 0.0]), p0.samples.X[0], MoveOptions(), dynamics=dyn
     )
     ctl.submit(plan_of(ctl, to_place.samples, 0.0), 0.0)
     t = run(ctl, 0.0, to_place.duration + 0.02, [])
-    offset = t + 0.01 - p0.t_start  # the planner's times on the controller's clock
+    offset = t + 0.01 - p0.t_start
     goals = []
-    for p in (p0, p1):
+    for p in cycles:
         plan = plan_of(ctl, p.samples, p.t_start + offset, p.outputs)
         plan.start_tolerance = 0.002
         goals.append(ctl.submit(plan, t))
+    run(ctl, t, goals[1].plan.start - DT, [])
+    return ctl, goals, offset
+
+
+@pytest.mark.parametrize("fidelity", ["ideal", "servo"])
+@pytest.mark.parametrize("late", [0.002, 0.008, 0.024])
+def test_real_conveyor_cycles_catch_up_after_a_late_period(dyn, conveyor_cycles, fidelity, late):
+    """The planner's own cycles (time-optimal: their starts are at the limits) chained with a
+    2 ms start tolerance, a period ``late`` s late at the second one's start: it is caught up
+    (on schedule, the splice within every limit) and both succeed on the mock."""
+    _, p1 = conveyor_cycles
+    ctl, goals, offset = _chained_at_place(dyn, conveyor_cycles, fidelity)
     start1 = goals[1].plan.start
-    t = run(ctl, t, start1 - DT, [])
     ctl.step(start1 + late)
     assert ctl.caught_up == 1, goals[1].message
     assert goals[1].plan.start == pytest.approx(p1.t_start + offset)
@@ -684,21 +693,9 @@ def test_a_second_late_period_after_a_catch_up_keeps_the_splice(dyn, conveyor_cy
     """A catch-up splice is written in the step that makes it; a second late period right
     after it must not re-anchor it on the motion it replaced (that refused it, stopped the robot
     with a following-error fault and lost 17 objects in a CI run)."""
-    p0, p1 = conveyor_cycles
-    ctl, _ = make(dyn, "ideal")
-    to_place = plan_move(
-        dyn.config, np.array([0.0, 0.0, -0.625, 0.0]), p0.samples.X[0], MoveOptions(), dynamics=dyn
-    )
-    ctl.submit(plan_of(ctl, to_place.samples, 0.0), 0.0)
-    t = run(ctl, 0.0, to_place.duration + 0.02, [])
-    offset = t + 0.01 - p0.t_start
-    goals = []
-    for p in (p0, p1):
-        plan = plan_of(ctl, p.samples, p.t_start + offset, p.outputs)
-        plan.start_tolerance = 0.002
-        goals.append(ctl.submit(plan, t))
+    _, p1 = conveyor_cycles
+    ctl, goals, _ = _chained_at_place(dyn, conveyor_cycles, "ideal")
     start1 = goals[1].plan.start
-    t = run(ctl, t, start1 - DT, [])
     ctl.step(start1 + 0.012)  # late: caught up
     assert ctl.caught_up == 1
     ctl.step(start1 + 0.030)  # late again, at once

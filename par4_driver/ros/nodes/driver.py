@@ -413,8 +413,8 @@ class DriverNode(LifecycleNode):
 
     def _ros_minus_monotonic(self) -> float:
         """ROS time − monotonic time [s] (``ClockOffset``: read tightly, kept, refreshed each
-        second; the best of three fresh readings per goal was wrong by a whole stall when all
-        three were preempted, and a goal's start maps through it)."""
+        second; a goal's start maps through it, so a reading spanning a stall must not be
+        used)."""
         return self._ros_clock_offset.offset_ns() * 1e-9
 
     def _submit(self, plan, now: float) -> GoalProxy:
