@@ -80,6 +80,7 @@ class Listener:
         self.events: list[PickEvent] = []
         self.outcomes: list[WorldOutcome] = []
         self.diag: dict[str, str] = {}
+        self.driver_diag: dict[str, str] = {}
         self.node.create_subscription(PickEvent, "pick_events", self.events.append, EVENTS_QOS)
         self.node.create_subscription(
             WorldOutcome, "conveyor_sim/outcomes", self.outcomes.append, EVENTS_QOS
@@ -94,6 +95,8 @@ class Listener:
         for st in msg.status:
             if st.name.startswith("par4_planner"):
                 self.diag = {kv.key: kv.value for kv in st.values}
+            elif st.name == "par4_driver: state":
+                self.driver_diag = {kv.key: kv.value for kv in st.values}
 
     def start_belt(self, speed: float, timeout: float = 20.0) -> None:
         t_end = time.monotonic() + timeout
@@ -139,6 +142,7 @@ def run_stack(
             time.sleep(0.1)
         time.sleep(1.5)  # the planner's last events and a diagnostics message
         diag = dict(lis.diag)
+        driver_diag = dict(lis.driver_diag)
     finally:
         for p in reversed(procs):
             stop_node(p)
@@ -195,6 +199,11 @@ def run_stack(
         "plan_p99": float(diag.get("planning_ms_p99", "nan")),
         "late_starts": int(diag.get("late_starts", "0")),
         "ledger_balanced": diag.get("balanced", "?"),
+        # the driver's goal intake (request -> hand-over to its loop) and the CPU time of its
+        # check, p50/p90/max [ms] over its last 100 goals: what the planner's margin covers
+        "intake": driver_diag.get("goal_intake_ms", "?"),
+        "check_cpu": driver_diag.get("goal_check_cpu_ms", "?"),
+        "margin": diag.get("send_margin_ms", "?"),
     }
 
 
@@ -204,11 +213,14 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     The same ``n`` random objects (±0.12 m across, random yaw, 0.1 kg payload) planned with each
     law and time-optimal grid step; wall time beside the process's CPU time for the same plans
     (the difference is time this VM's host took the CPU away), and the mean cycle duration the
-    grid step costs.
+    grid step costs. The 4 mm grid also runs with the law's former curve pre-cap (0.9), in the
+    same process: this machine's speed drifts by 30 % between runs, so only rows of one run
+    compare.
     """
     from par4_planner.conveyor.belt import BeltConfig, BeltEstimator
     from par4_planner.conveyor.intercept import CyclePlanner
     from par4_planner.conveyor.tracking import Tracker
+    from par4_planner.motion import topp
 
     robot = dyn.config.with_payload(0.1)
     dyn = Dynamics(robot)
@@ -216,7 +228,15 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     for k in range(30):
         belt.update(100.0 + 0.01 * k, v * 0.01 * k, v, True)
     rows = []
-    for law, step in ((Law.TIME_OPTIMAL, 2e-3), (Law.TIME_OPTIMAL, 4e-3), (Law.ADAPTIVE, 2e-3)):
+    cases = (
+        (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP),
+        (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP),
+        (Law.TIME_OPTIMAL, 4e-3, 0.9),  # the curve pre-cap before: two rounds per move here
+        (Law.ADAPTIVE, 2e-3, topp.CURVE_PRECAP),
+    )
+    ours = topp.CURVE_PRECAP
+    for law, step, precap in cases:
+        topp.CURVE_PRECAP = precap  # restored after the row (a module constant)
         opts = MoveOptions(law=law, rise=0.02, corner=0.025, topp_step=step)
         cp = CyclePlanner(robot, CycleConfig(options=opts), dyn)
         cp.move_estimate(np.zeros(3))  # the duration table is built once, at start-up
@@ -237,11 +257,13 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
                 wall.append(time.perf_counter() - w0)
                 cpu.append(time.process_time() - c0)
                 dur.append(plan.duration)
+        topp.CURVE_PRECAP = ours
         w, c = np.array(wall) * 1e3, np.array(cpu) * 1e3
         rows.append(
             [
                 law.value,
                 f"{step * 1e3:.0f}",
+                f"{precap:g}" if law is Law.TIME_OPTIMAL else "-",
                 len(w),
                 f"{np.percentile(w, 50):.1f}/{np.percentile(w, 99):.1f}/{w.max():.1f}",
                 f"{np.percentile(c, 50):.1f}/{np.percentile(c, 99):.1f}",
@@ -255,6 +277,7 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
         [
             "law",
             "grid step [mm]",
+            "curve pre-cap",
             "cycles",
             "wall p50/p99/max [ms]",
             "CPU p50/p99 [ms]",
@@ -264,7 +287,8 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
         rows,
         note=(
             f"belt {v} m/s; one cycle = approach + dwell + depart + release, pick time solved; "
-            "target planning p99 <= 10 ms; the node runs time_optimal at a 4 mm grid"
+            "target planning p99 <= 10 ms; the node runs time_optimal at a 4 mm grid; "
+            "curve pre-cap 0.9: the law before (topp.CURVE_PRECAP), beside ours in the same run"
         ),
     )
 
@@ -373,6 +397,9 @@ def main() -> int:
                                 f"{r['err_p50']:.2f}/{r['err_p99']:.2f}/{r['err_max']:.2f}",
                                 f"{r['plan_p50']:.0f}/{r['plan_p99']:.0f}",
                                 r["late_starts"],
+                                r["intake"],
+                                r["check_cpu"],
+                                r["margin"],
                             ]
                         )
                         print("  ", rows[-1], flush=True)
@@ -395,6 +422,9 @@ def main() -> int:
             "true error p50/p99/max [mm]",
             "planning p50/p99 [ms]",
             "late starts",
+            "driver intake p50/p90/max [ms]",
+            "its check CPU [ms]",
+            "planner margin [ms]",
         ],
         rows,
         note=(

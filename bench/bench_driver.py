@@ -21,7 +21,10 @@ cycling, cycling with a competing busy process on each core (``floor.py busy``).
   ≤ 5, ≤ 10 %), the bare loop and the relay; and where the loop's period goes (spin before the
   deadline, work, lateness past it, µs per period) from its own accounting.
 
-Usage: ``python bench/bench_driver.py [--seconds 60]``.
+Usage: ``python bench/bench_driver.py [--seconds 60]``; ``--activation``: only the ROS-free
+cost of the period in which a queued goal falls due at the robot at rest (``activation_study``);
+``--validation``: only the ROS-free CPU time of the driver's check of a pick-cycle goal
+(``validation_study``), the former all-samples joint-limit check beside it.
 """
 
 from __future__ import annotations
@@ -227,11 +230,168 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
+def activation_study(dyn: Dynamics, repeats: int = 20) -> None:
+    """The control period in which a queued goal falls due at the robot at rest (ROS-free).
+
+    A controller on the ideal mock runs PICK → PLACE, then waits ~0.1 s at rest with the next
+    move (PLACE → PICK, time-bound: 2 ms start tolerance) queued; its stamp falls at a phase of
+    0, 0.5 or 0.9 of a period after the period before it. The wall time of ``Controller.step``
+    in that period (median and max of ``repeats``) beside the median step of the periods around
+    it, and the goal's start against its stamp: the baseline is the phase-0 activation.
+    """
+    from par4_driver.control.controller import Controller, ControllerParams
+    from par4_driver.hardware.mock import MockHardware
+
+    period = 1e-3
+    home = np.r_[dyn.kin.home_pose[:3], 0.0]
+    to_pick = plan_move(dyn.config, home, PICK, MoveOptions(), dynamics=dyn)
+    go = plan_move(dyn.config, PICK, PLACE, MoveOptions(), dynamics=dyn)
+    back = plan_move(dyn.config, PLACE, PICK, MoveOptions(), dynamics=dyn)
+    limits = execution_limits(dyn.config)
+
+    def plan_of(samples, start: float, tolerance: float):
+        p = plan_from_points(
+            list(JOINTS),
+            samples.t.tolist(),
+            samples.q.tolist(),
+            samples.qd.tolist(),
+            samples.qdd.tolist(),
+            samples.tau.tolist(),
+            limits,
+        )
+        p.start, p.start_tolerance = start, tolerance
+        return p
+
+    rows = []
+    for phase in (0.0, 0.5, 0.9):
+        due, around, slips = [], [], []
+        for _ in range(repeats):
+            hw = MockHardware()
+            hw.configure(dyn.config, {"fidelity": "ideal"})
+            hw.activate()
+            ctl = Controller(dyn.config, hw, ControllerParams())
+            ctl.step(0.0)
+            ctl.enable(0.0)
+            ctl.submit(plan_of(to_pick.samples, 0.0, math.inf), 0.0)
+            k = 0
+            while k * period < to_pick.duration + 0.6:  # at PICK, the goal tolerance met
+                k += 1
+                ctl.step(k * period)
+            t0 = k * period
+            ctl.submit(plan_of(go.samples, t0 + 0.01, math.inf), t0)
+            s1 = t0 + round((0.01 + go.duration + 0.1) / period) * period + phase * period
+            ctl.submit(plan_of(back.samples, s1, 0.002), t0)
+            goal = ctl.queue[-1]
+            while k * period < s1 + 0.005:
+                k += 1
+                t = k * period
+                w = time.perf_counter()
+                ctl.step(t)
+                dt = time.perf_counter() - w
+                if t - period < s1 - 1e-12 <= t:
+                    due.append(dt)
+                elif s1 - 0.005 < t < s1 + 0.005:
+                    around.append(dt)
+            slips.append(goal.plan.start - s1)
+        d, a = np.array(due) * 1e3, np.array(around) * 1e3
+        rows.append(
+            [
+                f"{phase:g}",
+                f"{np.median(d):.2f} / {d.max():.2f}",
+                f"{np.median(a):.2f}",
+                f"{max(slips) * 1e3:.3f}",
+            ]
+        )
+    report(
+        "bench_driver_activation",
+        ["stamp phase [period]", "step at the start p50/max [ms]", "other steps p50 [ms]",
+         "start - stamp max [ms]"],
+        rows,
+        note="a queued time-bound goal due at the robot at rest; baseline: phase 0 (on a period)",
+    )  # fmt: skip
+
+
+def validation_study(n: int = 30, repeats: int = 3) -> None:
+    """CPU time of the driver's check of one conveyor pick cycle as the planner sends it (1 ms
+    points): ``plan_from_msg`` + ``MotionChecker.check_plan``, the goal's whole validation in
+    the node before it is answered. Baseline, in the same run on the same plans: the joint
+    limits sampled at 32 points in every segment as before (``segment_bounds`` not used).
+    Best of ``repeats`` per goal (this VM's host takes the CPU away at random)."""
+    from par4_driver.control import validation as va
+    from par4_driver.control.controller import ControllerParams, motion_checker
+    from par4_driver.ros.conversions import plan_from_msg
+    from par4_planner.conveyor.belt import BeltConfig, BeltEstimator
+    from par4_planner.conveyor.intercept import CycleConfig, CyclePlanner, InterceptionError
+    from par4_planner.conveyor.tracking import Detection, Tracker
+    from par4_planner.motion.cycle import Law
+    from par4_planner.ros.client import trajectory_msg
+
+    config = load_robot_config()
+    robot = config.with_payload(0.1)
+    v = 0.5
+    belt = BeltEstimator(BeltConfig())
+    for k in range(30):
+        belt.update(100.0 + 0.01 * k, v * 0.01 * k, v, True)
+    opts = MoveOptions(law=Law.TIME_OPTIMAL, rise=0.02, corner=0.025, topp_step=4e-3)
+    cp = CyclePlanner(robot, CycleConfig(options=opts), Dynamics(robot))
+    rng = np.random.default_rng(1)
+    msgs = []
+    while len(msgs) < n:
+        x, y = rng.uniform(-0.72, -0.55), rng.uniform(-0.12, 0.12)
+        det = Detection(f"o{len(msgs)}", "box", 100.25, (x, y, -0.70), rng.uniform(-3, 3), 0.125)
+        track, _ = Tracker(belt).update(det)
+        try:
+            msgs.append(trajectory_msg(cp.plan(track, belt, v, 100.3).samples, 1.0))
+        except InterceptionError:
+            continue
+    limits = execution_limits(config)
+    checker = motion_checker(config, ControllerParams())
+
+    def sampled(plan) -> None:  # the check before segment_bounds
+        checker._check_limits(*va.dense_samples(plan, checker.period, va.KINEMATIC_SAMPLES), "")
+        checker.check_samples(*va.dense_samples(plan, checker.period, va.MODEL_SAMPLES), "")
+
+    rows = []
+    for name, check in (("all segments sampled (before)", sampled), ("ours", checker.check_plan)):
+        best = []
+        for m in msgs:
+            times = []
+            for _ in range(repeats):
+                c0 = time.process_time()
+                check(plan_from_msg(m, limits))
+                times.append(time.process_time() - c0)
+            best.append(min(times))
+        b = np.array(best) * 1e3
+        spread = f"{np.median(b):.1f} / {np.percentile(b, 90):.1f} / {b.max():.1f}"
+        rows.append([name, len(b), spread])
+    pts = np.mean([len(m.points) for m in msgs])
+    report(
+        "bench_driver_validation",
+        ["joint-limit check", "goals", "CPU per goal p50/p90/max [ms]"],
+        rows,
+        note=f"pick cycles of {pts:.0f} points (1 ms), time-optimal law, 0.5 m/s belt",
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0, help="each cycling phase [s]")
     ap.add_argument("--hold", type=float, default=None, help="holding phase [s] (seconds / 3)")
+    ap.add_argument(
+        "--activation", action="store_true",
+        help="only the ROS-free study of the period in which a queued goal falls due at rest",
+    )  # fmt: skip
+    ap.add_argument(
+        "--validation", action="store_true",
+        help="only the ROS-free CPU time of the driver's check of a pick-cycle goal",
+    )  # fmt: skip
     args = ap.parse_args()
+    if args.validation:
+        validation_study()
+        return 0
+    if args.activation:
+        activation_study(Dynamics(load_robot_config()))
+        return 0
     hold_s = args.hold if args.hold is not None else max(args.seconds / 3, 10.0)
     config = load_robot_config()
     dyn = Dynamics(config)

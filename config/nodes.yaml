@@ -28,6 +28,10 @@ par4_driver:
                                      # or a late arrival, starts on its schedule through a
                                      # checked splice, not late [s]; later, or refused: it slips
                                      # (LATE_START beyond its start_time_tolerance); 0 = off
+    replan_tolerance: 0.001          # a re-plan of the running goal's slot (same stamp, end,
+                                     # duration: a re-targeted cycle) is spliced in only while
+                                     # it agrees within this with the part already run; else
+                                     # LATE_START, and the running goal runs on [rad]
     queue_depth: 4                   # future-stamped goals held while one runs (a chain sent
                                      # ahead); a goal replaces the queued ones starting at or
                                      # after it (one for the same slot: same stamp within half a
@@ -102,7 +106,10 @@ par4_planner:
     queue_size: 50                   # objects waiting at most (beyond: rejected, queue full)
     pipeline: 3                      # cycles with the driver at once (<= its queue_depth + 1)
     send_margin: 0.12                # a cycle starts at least this long after it is sent [s]
+                                     # (more: 1.5 x the p90 of the answer times if longer)
                                      # (the driver validates it first: 20-100 ms here)
+    first_margin: 0.4                # the margin until 3 of the driver's answer times are
+                                     # known [s] (a loaded start answered in 180-320 ms)
     start_tolerance: 0.002           # the driver may start a cycle this late at most [s]; later it
                                      # refuses it (LATE_START) and the object is planned again
     retarget_min: 0.0002             # a cycle sent whose object's predicted grasp point moved by

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import sys
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -31,10 +32,39 @@ except ImportError as err:  # pragma: no cover - the point is to fail loudly
 _names = itertools.count()
 
 
+def host_cpu_share(seconds: float = 0.5) -> float:
+    """The share of one core a busy thread gets here: its CPU time over the wall time of a pure
+    Python loop. The stack tests run six Python processes at 100-1000 Hz on this VM's two
+    vCPUs, and the VM's host takes a varying part of them without any steal showing in
+    /proc/stat (0.85 s of CPU took 1.06-1.21 s, another hour 0.36 s took 0.5-0.7 s, idle).
+    Printed at the start and the end of the run: a stack test that failed on a run whose share
+    was low was short of CPU."""
+    wall0, cpu0 = time.monotonic(), time.thread_time()
+    while time.monotonic() - wall0 < seconds:
+        sum(range(1000))
+    return (time.thread_time() - cpu0) / (time.monotonic() - wall0)
+
+
+_shares: list[float] = []
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    _shares.append(host_cpu_share())
+
+
 def pytest_report_header(config: pytest.Config) -> str:
     """Show which DDS domain this run uses (for debugging cross-talk)."""
     return (
         f"par4: ROS_DOMAIN_ID={DOMAIN_ID}, discovery range LOCALHOST, rclpy from {rclpy.__file__}"
+    )
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    """The host's CPU share at the end of the run beside the one at its start."""
+    start = f"{_shares[0]:.2f}" if _shares else "?"
+    end = host_cpu_share()
+    terminalreporter.write_line(
+        f"par4: host CPU share of one core: {start} at the start, {end:.2f} at the end"
     )
 
 
@@ -72,14 +102,21 @@ def ros_process() -> Iterator[Callable[..., RosProcess]]:
     """Start ROS programs as a user would and always stop them, even when the test fails.
 
     Usage: ``proc = ros_process("driver", params_file=..., ready=r"ready")``. ``ready`` is a regex
-    on the program's output that marks it ready (waited for, not slept on).
+    on the program's output that marks it ready (waited for, not slept on); ``nice`` lowers its
+    CPU priority (``RosProcess``).
     """
     started: list[RosProcess] = []
 
     def start(
-        program: str | Path, *, ready: str | None = None, timeout: float = 30.0, **kwargs: object
+        program: str | Path,
+        *,
+        ready: str | None = None,
+        timeout: float = 30.0,
+        nice: int = 0,
+        **kwargs: object,
     ) -> RosProcess:
-        proc = RosProcess(ros_argv(program, **kwargs), name=str(program))  # type: ignore[arg-type]
+        argv = ros_argv(program, **kwargs)  # type: ignore[arg-type]
+        proc = RosProcess(argv, name=str(program), nice=nice)
         started.append(proc)
         if ready is not None:
             proc.wait_for_output(ready, timeout)

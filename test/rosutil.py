@@ -63,9 +63,14 @@ def _die_with_parent() -> None:
 
 
 class RosProcess:
-    """A ROS program running as a subprocess, with its combined output captured line by line."""
+    """A ROS program running as a subprocess, with its combined output captured line by line.
 
-    def __init__(self, argv: Sequence[str], name: str) -> None:
+    ``nice`` > 0 runs it at that lower CPU priority (``nice(2)``): for the test's stand-ins of
+    what runs on its own hardware in a real cell (the world judging the picks), so that on
+    this machine's two shared cores they do not take the CPU from the stack under test.
+    """
+
+    def __init__(self, argv: Sequence[str], name: str, nice: int = 0) -> None:
         self.name = name
         self.argv = list(argv)
         self._lines: list[str] = []
@@ -76,7 +81,7 @@ class RosProcess:
             stderr=subprocess.STDOUT,
             text=True,
             start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=lambda: (_die_with_parent(), os.nice(nice)),
             env=os.environ.copy(),
         )
         self._reader = threading.Thread(target=self._read, daemon=True)

@@ -15,8 +15,8 @@ FINAL = {"picked", "missed", "rejected", "aborted"}
 
 def stack_params(tmp_path, fidelity: str, sim: dict, planner: dict | None = None) -> str:
     """config/nodes.yaml for a test stack: the driver started and tolerant of this loaded
-    machine's stalls, the mock at ``fidelity``, the world with ``sim`` and the planner with
-    ``planner`` on top."""
+    machine's stalls, publishing joint_states at 100 Hz, the mock at ``fidelity``, the world
+    with ``sim`` and the planner with ``planner`` on top."""
     data = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
     data["par4_planner"]["ros__parameters"].update(planner or {})
     d = data["par4_driver"]["ros__parameters"]
@@ -24,6 +24,12 @@ def stack_params(tmp_path, fidelity: str, sim: dict, planner: dict | None = None
     d["max_period"] = 0.2  # the loop watchdog is tested on its own (2 shared cores here)
     d["max_overruns_per_s"] = 1000
     d["hardware"]["fidelity"] = fidelity
+    # joint_states at 100 Hz, not 250: three Python processes take every one of them (driver,
+    # world, and the state node where it runs) on this machine's two shared cores, whose host
+    # takes a varying share of them (a 0.85 s CPU-bound loop took 1.06-1.21 s of wall time
+    # on the idle machine); the world judges a grasp on the first joint state after the
+    # vacuum closes, which at 10 ms spacing is inside the dwell (bench/bench_judge.py)
+    d["joint_states_rate"] = 100.0
     # the world judges a grasp from the joint states around it: on this loaded machine the
     # 250 Hz stream arrives with gaps beyond the default 20 ms (the grasp is then not judged)
     w = data["par4_conveyor_sim"]["ros__parameters"]

@@ -85,8 +85,17 @@ class ControllerParams:
     # or its own late arrival passed by up to this much starts on its schedule, spliced in (the
     # correction fades over blend_time, checked) instead of slipping: a cycle meets the belt on
     # time after a host stall of a few ms (a slip beyond the client's start tolerance was
-    # refused, LATE_START, and its object lost) [s]; 0 = always slip
+    # refused, LATE_START, and its object lost) [s]; 0 = always slip. (At most one period late,
+    # a time-bound goal follows its own plan at the real time, in motion or at rest, whatever
+    # catch_up is: no splice.)
     catch_up: float = 0.025
+    # a re-plan of the running goal's slot (same stamp, end and duration: a re-targeted pick
+    # cycle) is spliced in only while it agrees, within this, with the part of the running plan
+    # already run: it re-plans what is still to come. One that departs from it further (it
+    # arrived after its change began: a machine that answered late) is refused, LATE_START,
+    # and the running goal runs on: spliced in, its correction faded through the grasp (a pick
+    # cycle re-aimed 0.23 s into its run grasped 5.5 mm off) [rad]
+    replan_tolerance: float = 1e-3
     # future-stamped goals held while one runs (a chain of cycles sent ahead: the deeper, the
     # more a slow or preempted client can fall behind without breaking the chain)
     queue_depth: int = 4
@@ -110,6 +119,7 @@ class ControllerParams:
         ("blend_time", 0.0, False),
         ("queue_slip", 0.0, True),
         ("catch_up", 0.0, True),
+        ("replan_tolerance", 0.0, True),
         ("queue_depth", 1, True),
         ("following_error_limit", 0.0, False),
         ("stop_velocity", 0.0, False),
@@ -163,9 +173,13 @@ class ControllerParams:
         )
 
 
-@dataclass
+@dataclass(eq=False)
 class Goal:
-    """A trajectory goal as the controller tracks it (the node mirrors it to the action)."""
+    """A trajectory goal as the controller tracks it (the node mirrors it to the action).
+
+    Compared by identity (``eq=False``): ``goal in queue`` compared field by field, the plans'
+    arrays too, and raised (a cancel of the running goal with goals queued failed, the robot
+    ran on)."""
 
     plan: JointTrajectoryPlan
     status: GoalStatus = GoalStatus.ACTIVE
@@ -535,18 +549,33 @@ class Controller:
         if replan:
             # a re-plan of the active goal's slot (same stamp, end and duration): it keeps
             # the active schedule, slipped or not, so the goals queued after it still follow
+            assert isinstance(m, SplicedTrajectory)  # (for mypy: ``replan`` says so)
             plan.start = m.plan.start
+            self._check_replan_in_time(m, plan, now)
         ended = m is None or (
             isinstance(m, SplicedTrajectory)
             and now >= m.plan.start + m.plan.duration - 2 * self.params.period
         )
-        if (
+        late_at_rest = (
             not on_schedule
             and not moving
             and not plan.start_now
             and plan.start < now
             and self._begins_at(plan, q)
-        ):
+        )
+        # A time-bound goal at most a period late at the robot at rest (a queued cycle due in a
+        # gap of the chain, between two periods) follows its plan at the real time, as a
+        # hand-over in motion does: what it skips is less than one period of its own checked
+        # motion. It slipped to the period before: every cycle after a wait met the belt up to
+        # 1 ms late (0.5 mm at 0.5 m/s); caught up through a splice, its check cost 7.6 ms of
+        # that period.
+        on_time = (
+            late_at_rest
+            and math.isfinite(plan.start_tolerance)
+            and plan.t[0] == 0.0
+            and now - plan.start <= self.params.period + 1e-9
+        )
+        if late_at_rest and not on_time:
             # A goal that arrives after its stamped start (a client or a machine that was
             # busy) and begins where the robot holds starts now from its first point: the
             # schedule slips, as for a late loop period. Sampling it at its late time instead
@@ -560,7 +589,9 @@ class Controller:
                 f"its start would fall {slip * 1e3:.1f} ms after its stamp (start_time_tolerance "
                 f"{plan.start_tolerance * 1e3:.1f} ms): a time-bound motion is not run late",
             )
-        if moving and ended and not on_schedule and self._continues(plan, now):
+        if on_time:
+            pass  # its own plan from the real time, no correction (see above)
+        elif moving and ended and not on_schedule and self._continues(plan, now):
             # A hand-over: the running trajectory ended where this one begins, and this one
             # starts now (a period or a late period after its stamp). No correction to fade,
             # nothing new to check: the set-point follows the plan at the real time, as in any
@@ -634,6 +665,30 @@ class Controller:
         skip = elapsed if replan else elapsed - 2 * self.params.period
         self._next_output = sum(1 for o in plan.outputs if o[0] <= skip)
         self._goal_end_wait = None
+
+    def _check_replan_in_time(
+        self, running: SplicedTrajectory, plan: JointTrajectoryPlan, now: float
+    ) -> None:
+        """Refuse a re-plan of the running slot that departs from the running plan, by more
+        than ``replan_tolerance``, anywhere in the part already run (its knots up to ``now``,
+        and ``now``): it re-plans the past. A re-targeted cycle that blends back to the same
+        end passed a test at ``now`` alone when it arrived near that end, after the grasp it
+        was to correct. Before the slot's start nothing has run: it agrees trivially."""
+        old = running.plan
+        tau = now - old.start
+        if tau <= 0.0:
+            return
+        ts = np.append(old.t[old.t < tau], tau)
+        gap = np.abs(plan.sample(ts)[0] - old.sample(ts)[0])
+        if gap.max() > self.params.replan_tolerance:
+            k, j = np.unravel_index(int(np.argmax(gap)), gap.shape)
+            raise GoalRejected(
+                ResultCode.LATE_START,
+                f"a re-plan of the running goal that arrived {tau * 1e3:.0f} ms into it, after "
+                f"it departs from it (by {gap[k, j]:.4f} rad on {self.params.joint_names[j]} "
+                f"at {ts[k] * 1e3:.0f} ms; replan_tolerance {self.params.replan_tolerance} "
+                "rad): too late to splice; the running goal runs on",
+            )
 
     def _continues(self, plan: JointTrajectoryPlan, now: float) -> bool:
         """Whether ``plan`` continues the running motion: it starts by ``now`` from t = 0, and

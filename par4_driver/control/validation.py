@@ -1,8 +1,10 @@
 """Is a commanded joint motion one the robot can make? (ROS-free; the driver's last defence)
 
 ``MotionChecker`` checks a ``JointTrajectoryPlan`` as the control loop will play it, not only its
-points: the interpolated motion between the points (sampled at the loop period, at least
-``KINEMATIC_SAMPLES`` per segment for the joint limits and ``MODEL_SAMPLES`` for the model, at
+points: the interpolated motion between the points (the joint limits over each whole segment
+through the Bernstein form of its polynomial, whose coefficients bound it on the segment, and
+sampled, at least ``KINEMATIC_SAMPLES`` per segment, only where that bound does not clear the
+limits; the model sampled at the loop period and at least ``MODEL_SAMPLES`` per segment, at
 most ``MAX_SAMPLES_PER_SEGMENT``, so the cost scales with the points, not the duration),
 the velocity steps of positions-only (linear) trajectories at their points, the move from the
 robot's state to the first point (``check_lead_in``, at activation), the splice that joins a
@@ -84,11 +86,15 @@ def dense_times(t: F64, period: float, kmin: int = 1, kmax: int = MAX_SAMPLES_PE
 
 
 def dense_samples(
-    plan: JointTrajectoryPlan, period: float, kmin: int
+    plan: JointTrajectoryPlan,
+    period: float,
+    kmin: int,
+    segments: NDArray[np.bool_] | None = None,
 ) -> tuple[F64, F64, F64, F64]:
     """(t, q, q̇, q̈) at ``dense_times`` of the plan's knots, evaluated segment group by segment
     group (segments with the same sample count share one power matrix: no per-sample gather of
-    the coefficients, ~10× faster than ``plan.sample`` on 10⁵ points)."""
+    the coefficients, ~10× faster than ``plan.sample`` on 10⁵ points). ``segments``: a mask of
+    the segments to sample (default all); the last knot is always included."""
     t = plan.t
     if t.size == 1:
         q, qd, qdd, _ = plan.sample(t)
@@ -96,12 +102,14 @@ def dense_samples(
     tt, C, _ = plan._coefficients()
     h = np.diff(tt)
     k = np.clip(np.ceil(h / period - 1e-9).astype(np.int64), kmin, MAX_SAMPLES_PER_SEGMENT)
+    if segments is not None:
+        k = np.where(segments, k, 0)
     start = np.cumsum(k) - k
     total = int(k.sum()) + 1
     T = np.empty(total)
     out = [np.empty((total, 4)) for _ in range(3)]
     n = np.arange(6)
-    for kk in np.unique(k):
+    for kk in np.unique(k[k > 0]):
         seg = np.flatnonzero(k == kk)
         u = np.arange(kk) / kk
         P = u[:, None] ** n  # (kk, 6)
@@ -123,6 +131,45 @@ def dense_samples(
     for a, e in zip(out, ends, strict=True):
         a[-1] = e @ C[-1]
     return T, out[0], out[1], out[2]
+
+
+def _bernstein_matrix(degree: int) -> F64:
+    """M with b = M a: the Bernstein coefficients b of the polynomial Σ a_i u^i of ``degree``
+    on u ∈ [0, 1] (b_k = Σ_{i ≤ k} C(k, i) / C(degree, i) a_i). The polynomial lies between the
+    least and the greatest of them on the whole interval (the convex-hull property), and equals
+    the first and the last at u = 0 and 1."""
+    M = np.zeros((degree + 1, degree + 1))
+    for k in range(degree + 1):
+        for i in range(k + 1):
+            M[k, i] = math.comb(k, i) / math.comb(degree, i)
+    return M
+
+
+_BERNSTEIN = {d: _bernstein_matrix(d) for d in (3, 4, 5)}
+
+
+def segment_bounds(plan: JointTrajectoryPlan) -> tuple[F64, F64, F64, F64, F64, F64]:
+    """Lower and upper bounds of q, q̇ and q̈ over each whole segment of the plan: each (s, 4),
+    s = points − 1, from the Bernstein coefficients of the segment's polynomial in
+    u = (t − t_k)/h_k (degree 5, 4, 3). They hold between the samples too, and are tight for
+    the short, nearly polynomial-of-low-degree segments of a planned trajectory."""
+    tt, C, _ = plan._coefficients()
+    h = np.diff(tt)[:, None, None]
+    n = np.arange(6)[:, None]
+    D1 = C[:, 1:] * n[1:] / h  # q̇ in u: (s, 5, 4)
+    D2 = C[:, 2:] * (n[2:] * (n[2:] - 1)) / h**2  # q̈ in u: (s, 4, 4)
+    Bq, Bv, Ba = (
+        np.einsum("ki,sij->skj", M, A)
+        for M, A in ((_BERNSTEIN[5], C), (_BERNSTEIN[4], D1), (_BERNSTEIN[3], D2))
+    )
+    return (
+        Bq.min(axis=1),
+        Bq.max(axis=1),
+        Bv.min(axis=1),
+        Bv.max(axis=1),
+        Ba.min(axis=1),
+        Ba.max(axis=1),
+    )
 
 
 class MotionChecker:
@@ -206,10 +253,39 @@ class MotionChecker:
         self._check_dense(lead, where)
 
     def _check_dense(self, plan: JointTrajectoryPlan, where: str) -> None:
-        """Joint limits at ≥ ``KINEMATIC_SAMPLES`` per segment, the model at ≥ ``MODEL_SAMPLES``
-        (and one per period): cost ∝ points, bounded per segment."""
-        self._check_limits(*dense_samples(plan, self.period, KINEMATIC_SAMPLES), where)
+        """Joint limits over every segment (``segment_bounds``), sampled at ≥
+        ``KINEMATIC_SAMPLES`` per segment where the bounds do not clear them (to find the
+        violation and its time, or to pass a segment whose bound is loose); the model at ≥
+        ``MODEL_SAMPLES`` (and one per period): cost ∝ points, bounded per segment.
+
+        The bounds replace sampling every segment at 32 points (a quarter of the CPU time of a
+        0.42 s pick cycle of 424 points: ``bench_driver.py --validation``), and a segment they
+        clear is clear between the samples too; a segment they do not clear is sampled as
+        before."""
+        if plan.t.size > 1:
+            unclear = ~self._within_limits(*segment_bounds(plan))
+            if np.any(unclear):
+                self._check_limits(
+                    *dense_samples(plan, self.period, KINEMATIC_SAMPLES, unclear), where
+                )
         self.check_samples(*dense_samples(plan, self.period, MODEL_SAMPLES), where)
+
+    def _within_limits(
+        self, q_lo: F64, q_hi: F64, v_lo: F64, v_hi: F64, a_lo: F64, a_hi: F64
+    ) -> NDArray[np.bool_]:
+        """Per segment: whether its bounds lie inside every joint limit (the tolerances of
+        ``_check_limits``); NaN bounds do not."""
+        lim = self.limits
+        vt, at = RATE_TOL * lim.velocity, RATE_TOL * lim.acceleration
+        ok = (
+            (q_lo >= lim.position_min - POSITION_TOL)
+            & (q_hi <= lim.position_max + POSITION_TOL)
+            & (v_lo >= -lim.velocity - vt)
+            & (v_hi <= lim.velocity + vt)
+            & (a_lo >= -lim.acceleration - at)
+            & (a_hi <= lim.acceleration + at)
+        )
+        return np.all(ok, axis=1)
 
     def check_samples(self, t: F64, q: F64, qd: F64, qdd: F64, where: str) -> None:
         """Limits, assembly, workspace and torque at samples (n, 4); ``t`` only for messages."""

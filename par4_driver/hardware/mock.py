@@ -304,6 +304,7 @@ class MockHardware(HardwareInterface):
             time.sleep(self.params.bus_delay)  # the exchange takes this long; the loop waits
         # The plant evolved since the last call under the command it was given: advance it to
         # `now` first, so late or early periods are simulated with their true length.
+        self._model_age += 1
         if self._advance(now) is ReturnType.ERROR:
             return ReturnType.ERROR, None
         if self.params.encoder_dropout:
@@ -370,6 +371,9 @@ class MockHardware(HardwareInterface):
         """Refresh the plant's A(q) and gravity/velocity terms every ``model_every`` periods.
 
         They change slowly; a 1 kHz loop cannot afford the full model each period in Python.
+        The age counts periods (``read`` calls): the plant is advanced twice per period (in
+        ``read`` and ``write``), and counting each advance refreshed it every 2 periods, the
+        loop's largest cost (a third of its py-spy samples).
         """
         if self._model_age >= self.params.model_every:
             try:
@@ -381,7 +385,6 @@ class MockHardware(HardwareInterface):
             self._b_nf = b - self._friction(self.qd)
             self._model_age = 0
             self._model_version += 1
-        self._model_age += 1
         return True
 
     def _servo(self, dt: float, now: float) -> ReturnType:

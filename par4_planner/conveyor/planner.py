@@ -119,6 +119,9 @@ class PlannerConfig:
         send_margin: a cycle's start must be at least this long after it is sent [s] (the
             driver validates a goal before accepting it: ~20-30 ms for a 400-point cycle
             here, and up to 100 ms for the first goals and under load).
+        first_margin: the margin until three of the driver's answer times are known [s] (the
+            first cycles of a loaded start were answered 180-320 ms after they were sent, and
+            refused LATE_START at send_margin).
         min_confidence: detections below are ignored (not objects).
         min_frames: a track is planned once its position is the mean of this many detections
             (one frame's noise, σ 0.5 mm, gave a 1.5 mm p99 interception error; 10 frames
@@ -140,6 +143,7 @@ class PlannerConfig:
     queue_size: int = 50
     pipeline: int = 3
     send_margin: float = 0.12
+    first_margin: float = 0.4
     min_confidence: float = 0.5
     min_frames: int = 10
     settle_timeout: float = 0.15
@@ -155,6 +159,8 @@ class PlannerConfig:
             raise ValueError("queue_size and pipeline must be >= 1")
         if not (math.isfinite(self.send_margin) and self.send_margin >= 0):
             raise ValueError(f"send_margin {self.send_margin} s must be >= 0")
+        if not (math.isfinite(self.first_margin) and self.first_margin >= 0):
+            raise ValueError(f"first_margin {self.first_margin} s must be >= 0")
         if not (math.isfinite(self.retarget_min) and self.retarget_min >= 0):
             raise ValueError(f"retarget_min {self.retarget_min} m must be finite and >= 0")
         if not (math.isfinite(self.retarget_max) and self.retarget_max >= 0):
@@ -194,9 +200,9 @@ class PickPlanner:
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
         self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
-        #: the driver's schedule is behind the plans (a cycle was refused as starting late,
-        #: after a host stall slipped the one it follows): no cycle is chained onto the ones
-        #: in flight, whose real ends are unknown, until they are done
+        #: the driver's schedule is behind the plans (a cycle accepted in time was refused as
+        #: starting late, after a host stall slipped the one it follows): no cycle is chained
+        #: onto the ones in flight, whose real ends are unknown, until they are done
         self.chain_late = False
         self.retarget_pending: dict[str, CyclePlan] = {}  # id -> the plan it replaced
         self.retarget_counts: Counter = Counter()  # id -> re-targets sent
@@ -358,10 +364,15 @@ class PickPlanner:
     def margin(self) -> float:
         """How long before its start a cycle must be sent [s]: ``send_margin``, or 1.5 × the
         90th percentile of the driver's recent answer times when that is longer (the driver
-        checks a goal before it answers; a loaded machine took up to 0.7 s)."""
+        checks a goal before it answers; a loaded machine took up to 0.7 s); ``first_margin``
+        until three answers are known. (The longest of the last five answers was tried on top and
+        dropped: a margin beyond the lead of the cycles in flight, ~(pipeline − 1) cycles, makes
+        the robot wait between cycles, and a loaded fresh-clone run with it placed 73 of the bag
+        replay's 150 objects, its answers taking up to 1.5 s.)"""
         recent = self.answer_times[-50:]
-        seen = 1.5 * float(np.percentile(recent, 90)) if len(recent) >= 3 else 0.0
-        return max(self.config.send_margin, seen)
+        if len(recent) < 3:
+            return max(self.config.send_margin, self.config.first_margin)
+        return max(self.config.send_margin, 1.5 * float(np.percentile(recent, 90)))
 
     def t_ready(self, now: float) -> float:
         """When the robot is free for the next cycle (at rest at the place station), and a
@@ -612,10 +623,13 @@ class PickPlanner:
         reason: str,
         not_run: bool = False,
         late: bool = False,
+        arrived_late: bool = False,
     ) -> None:
         """The driver's result for a cycle. ``not_run``: the driver refused to start it: the
         robot did not move, so the chain holds and the object is queued again. ``late``: it was
-        refused as starting late: the driver's schedule is behind the plans (``chain_late``)."""
+        refused as starting late. ``arrived_late``: because the driver answered it after its
+        start (a slow answer): the schedule of the cycles in flight is intact and chaining goes
+        on; otherwise the driver's schedule slipped behind the plans (``chain_late``)."""
         self.retarget_pending.pop(track_id, None)
         self.retarget_counts.pop(track_id, None)
         plan = next((c for c in self.in_flight if c.track_id == track_id), None)
@@ -625,7 +639,7 @@ class PickPlanner:
             self.in_flight.remove(plan)
         e = self.entries.get(track_id)
         if not_run and not success:
-            if late and self.in_flight:
+            if late and not arrived_late and self.in_flight:
                 self.chain_late = True
             if e is not None:
                 e.plan = None

@@ -22,7 +22,10 @@ Frames and conventions (all in ``par4_base``: z up, the robot hangs, z < 0 is be
 Time is in seconds on one clock (the node passes ROS time relative to its start). Calls must come
 with non-decreasing ``now``; measured inputs (joint states, vacuum switches) carry their own stamps
 and may lag behind ``now``: a vacuum switch is judged once the joint history covers its stamp, or
-after ``grasp_wait`` (then extrapolated from the newest sample within ``max_joint_gap``).
+after ``grasp_wait`` (then extrapolated from the newest sample within ``max_joint_gap``). A
+closing is judged on the first joint state measured at or after it (within ``max_joint_gap``),
+against the objects at that time: the motion interpolated across the end of the approach is
+not evidence of the velocity at contact (see ``_switch``).
 
 Determinism: arrivals (intervals, lateral positions, yaws) and the camera (missed frames, noise, id
 changes) draw from two generators spawned from ``seed``; frames are computed in capture order and
@@ -792,6 +795,14 @@ class JointHistory:
         """A sample at or after t [s] is on record."""
         return bool(self.t) and self.t[-1] >= t
 
+    def next_time(self, t: float) -> float | None:
+        """The time [s] of the first sample at or after t, if it is at most ``max_gap`` later
+        (None otherwise)."""
+        i = bisect.bisect_left(self.t, t)
+        if i < len(self.t) and self.t[i] - t <= self.max_gap:
+            return self.t[i]
+        return None
+
     def sample(self, t: float, *, extrapolate: bool = False) -> tuple[F64, F64] | None:
         """Joints q [rad] and speeds qd [rad/s] at t [s], shape (4,) each; None if unknown.
 
@@ -1248,9 +1259,18 @@ class World:
             notes.append(f"vacuum switched {'on' if on else 'off'} at t = {t:.4f} s: already so")
             return []
         self._vacuum = on
-        tool = self.tool_state(t, extrapolate=True)
         if on:
-            return self._close(t, tool, notes)
+            # Judged on the first measured joint state at or after the switch, not on the
+            # motion interpolated between the samples around it: those straddle the end of the
+            # approach, where the tool still decelerates, and across a gap in the stream the
+            # interpolated velocity was off by ~a h / 8 (12 ms: 0.067 m/s, the failed grasps at
+            # sub-mm position errors seen under load; 4 ms: none). The tool tracks the object
+            # through the dwell, so a sound grasp has the same errors there.
+            t_j = self.joints.next_time(t)
+            if t_j is None:
+                return self._close(t, t, self.tool_state(t, extrapolate=True), notes)
+            return self._close(t, t_j, self.tool_state(t_j), notes)
+        tool = self.tool_state(t, extrapolate=True)
         obj, self._attached = self._attached, None
         if obj is None or obj.grasp is None:
             return []
@@ -1283,7 +1303,11 @@ class World:
         )
         return [Verdict(obj.name, Outcome.DROPPED, t, reason, release_position=release, **common)]
 
-    def _close(self, t: float, tool: ToolState | None, notes: list[str]) -> list[Verdict]:
+    def _close(
+        self, t: float, t_j: float, tool: ToolState | None, notes: list[str]
+    ) -> list[Verdict]:
+        """The vacuum closed at t [s]; ``tool`` is the measured tool at t_j >= t [s], against
+        which the objects are judged at t_j (their truth then)."""
         c = self.config
         if tool is None:
             self.stats.unjudged_switches += 1
@@ -1294,10 +1318,10 @@ class World:
             )
             return []
         candidates = []
-        v_obj = self.belt.speed(t) * self._d
+        v_obj = self.belt.speed(t_j) * self._d
         for obj in self._objects:
             if obj.state is _State.ON_BELT and self._on_belt(obj, t):
-                p = self._belt_point(obj, t)
+                p = self._belt_point(obj, t_j)
                 dist = float(np.linalg.norm(tool.position - p))
                 if dist <= c.grasp_near:
                     dv = float(np.linalg.norm(tool.velocity - v_obj))
@@ -1318,7 +1342,8 @@ class World:
                 and dyaw <= c.grasp_yaw_tolerance
             ):
                 obj.state, obj.left_time = _State.ATTACHED, t
-                obj.grasp = _Grasp(t, p, p - tool.position, dist, dv, dyaw)
+                at_switch = self._belt_point(obj, t)  # the record is of the switch's time
+                obj.grasp = _Grasp(t, at_switch, p - tool.position, dist, dv, dyaw)
                 self._attached = obj
                 return []
         dist, obj, p, dv, dyaw = candidates[0]

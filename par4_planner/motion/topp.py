@@ -652,10 +652,13 @@ def _local_factor(s: F64, s_chk: F64, ratio: F64, power: float, reach: int) -> F
 #: The jerk filter averages the speed over T_j, so a profile that meets the curvature's speed
 #: limit exactly exceeds it after filtering (by 3-7 % of a_max at clothoid corners); the local
 #: lowering of the next round then slowed a wide stretch around each corner. Capped at 0.9 up
-#: front, one round usually holds and the laws are faster: the Adept one way 121.16 ms instead
-#: of 122.82 (2 mm grid), conveyor cycles 416.4 ms instead of 419.5 on average, half the
-#: forward/backward passes (bench_motion, bench_conveyor --planning).
-CURVE_PRECAP = 0.9
+#: front, one round usually held on the Adept cycle (one way 121.16 ms instead of 122.82, 2 mm
+#: grid), but never on the conveyor cycles: their 14 mm corners at the lift still exceeded
+#: a_max by 0.8-1.2 % after filtering, and every move took a second round. At 0.87 every
+#: conveyor move holds in one round: cycles 419.2 ms instead of 420.8 on average, CPU per plan
+#: p50/p99 26.8/36.8 ms instead of 30.5/52.3 (bench_conveyor --planning 100 prints both in one
+#: run); the Adept round trip 242.4 ms instead of 242.3 (bench_motion).
+CURVE_PRECAP = 0.87
 
 
 def _solve_at(
@@ -676,7 +679,9 @@ def _solve_at(
     cap = pc.v_cap.copy()
     g_eff = np.maximum(pc.cart_gamma - pc.cart_beta**2 / pc.cart_alpha, 0.0)
     with np.errstate(divide="ignore"):
-        v_curve = np.where(g_eff > 0, (CURVE_PRECAP * pc.a_max**2 / g_eff) ** 0.25, np.inf)
+        # (no filter to speak of, as for the acceleration-only bound: nothing mixes, no cap)
+        precap = CURVE_PRECAP if T_j > 1e-6 else 1.0
+        v_curve = np.where(g_eff > 0, (precap * pc.a_max**2 / g_eff) ** 0.25, np.inf)
     cap = np.minimum(cap, v_curve)
     worst = np.inf
     for _ in range(max_rounds):

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import re
+import socket
 import sys
 import time
 from collections.abc import Sequence
@@ -235,6 +236,31 @@ class FoxgloveBridge:
             fwd.channel.close()
         self._forwards.clear()
         self._server.stop()
+        _wait_until_unbound(self.host, self.port)
+
+
+def _wait_until_unbound(host: str, port: int, timeout: float = 2.0) -> None:
+    """Return once nothing listens on ``host:port`` any more (at most ``timeout`` [s]).
+
+    The SDK's ``stop()`` returns before its server task has closed the listening socket (about
+    one stop in 300 here): a bridge restarted on the same port at once found it "in use". A bind
+    with ``SO_REUSEADDR`` succeeds exactly when no socket listens there (connections left in
+    TIME_WAIT do not count), without connecting to the server.
+    """
+    deadline = time.monotonic() + timeout
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    while True:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind((host, port))
+                return
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise BridgeError(
+                        f"the server on {host}:{port} still listens {timeout} s after stop()"
+                    ) from None
+        time.sleep(0.005)
 
 
 def start_bridge(

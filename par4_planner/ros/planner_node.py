@@ -126,6 +126,7 @@ PARAMS = {
     "queue_size": 50,
     "pipeline": 3,
     "send_margin": 0.12,
+    "first_margin": 0.4,
     "start_tolerance": 0.002,
     "retarget_min": 2e-4,
     "retarget_max": 5e-3,
@@ -179,6 +180,7 @@ class PlannerNode(Node):
             queue_size=int(p["queue_size"]),
             pipeline=int(p["pipeline"]),
             send_margin=float(p["send_margin"]),
+            first_margin=float(p["first_margin"]),
             min_confidence=float(p["min_confidence"]),
             min_frames=int(p["min_frames"]),
             retarget_min=float(p["retarget_min"]),
@@ -194,7 +196,13 @@ class PlannerNode(Node):
         # newest number sent, and the goal a pending re-target replaces (number, handle)
         self.gen: dict[str, int] = {}
         self._goal_numbers = itertools.count()
+        #: goal number -> [how long before its start it was sent, its answer time] [s]
+        self.timing: dict[int, list[float]] = {}
         self.replaced: dict[str, tuple[int, object]] = {}
+        # numbers of goals a re-target was sent for: their PREEMPTED result is the driver taking
+        # the re-target, whenever it arrives (after the re-target's own result, it was taken for
+        # the cycle failing: the chain after it was cancelled and a dozen objects passed)
+        self.retargeted_gens: set[int] = set()
         self.picked_times: list[float] = []
         self.late_starts = 0
         self.leads: list[float] = []  # how long before its start each cycle was sent [s]
@@ -369,7 +377,9 @@ class PlannerNode(Node):
         with self.lock:
             ok = self.core.retargeted(self.now(), plan, new)
         if ok:
-            self.replaced[plan.track_id] = (self.gen.get(plan.track_id, 0), old)
+            old_gen = self.gen.get(plan.track_id, 0)
+            self.replaced[plan.track_id] = (old_gen, old)
+            self.retargeted_gens.add(old_gen)
             self._send(new)
 
     def _send(self, plan: CyclePlan) -> None:
@@ -388,6 +398,9 @@ class PlannerNode(Node):
         sent = time.monotonic()
         gen = next(self._goal_numbers)  # increasing over the node's life, never reused
         self.gen[plan.track_id] = gen
+        self.timing[gen] = [lead, math.inf]  # lead, answer time [s] (set on the response)
+        if len(self.timing) > 1000:
+            del self.timing[next(iter(self.timing))]  # the oldest: its result never came
         fut = self.action.send_goal_async(goal)
         fut.add_done_callback(
             lambda f, tid=plan.track_id, t0=sent, g=gen: self._on_goal_response(tid, f, t0, g)
@@ -400,12 +413,16 @@ class PlannerNode(Node):
         prev = self.replaced.pop(track_id, None)
         if prev is not None:
             self.gen[track_id], self.goals[track_id] = prev
+            self.retargeted_gens.discard(prev[0])  # it runs on: its result is its own
         self.get_logger().warning(f"re-target of {track_id!r} refused ({why}): the cycle runs on")
 
     def _on_goal_response(self, track_id: str, fut, sent: float, gen: int) -> None:
         handle = fut.result()
+        answer = time.monotonic() - sent
+        if gen in self.timing:
+            self.timing[gen][1] = answer
         with self.lock:
-            self.core.answer_times.append(time.monotonic() - sent)
+            self.core.answer_times.append(answer)
         if not handle.accepted and track_id in self.replaced:
             self._retarget_refused(track_id, "goal rejected")
             return
@@ -437,13 +454,20 @@ class PlannerNode(Node):
 
     def _on_result(self, track_id: str, fut, gen: int = 0) -> None:
         res = fut.result().result
+        lead, answer = self.timing.pop(gen, (math.inf, 0.0))
         never_started = res.actual_start.sec == 0 and res.actual_start.nanosec == 0
-        if gen < self.gen.get(track_id, gen) and res.error_code == ResultCode.PREEMPTED:
-            # an older goal of this slot, replaced by its re-target: the newer one runs
+        if res.error_code == ResultCode.PREEMPTED and (
+            gen in self.retargeted_gens or gen < self.gen.get(track_id, gen)
+        ):
+            # an older goal of this slot, replaced by its re-target: the newer one runs (or
+            # has already ended: its result came first)
+            self.retargeted_gens.discard(gen)
             with self.lock:
                 self.core.retarget_answer(track_id, True)
-            self.replaced.pop(track_id, None)
+            if self.replaced.get(track_id, (None,))[0] == gen:
+                self.replaced.pop(track_id, None)
             return
+        self.retargeted_gens.discard(gen)
         if (
             track_id in self.replaced
             and gen == self.gen.get(track_id)
@@ -475,10 +499,16 @@ class PlannerNode(Node):
                 reason,
                 not_run=late,
                 late=late and res.error_code == ResultCode.LATE_START,
+                # answered after its start: the driver refused it on arrival (a slow answer),
+                # not because the cycles before it slipped (those were answered in time)
+                arrived_late=answer >= lead - self.start_tolerance,
             )
         if late:
             self.late_starts += 1
-            self.get_logger().warning(f"cycle for {track_id!r} not run: {reason}")
+            self.get_logger().warning(
+                f"cycle for {track_id!r} not run: {reason} (sent {lead * 1e3:.0f} ms before its "
+                f"start, answered after {answer * 1e3:.0f} ms)"
+            )
             return
         if not ok:
             self.get_logger().warning(f"cycle for {track_id!r} ended: {reason}")

@@ -152,6 +152,11 @@ def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
     assert (bag / "bag3.db3").exists()
     with Reader(bag) as reader:
         recorded = {c.topic: c.msgcount for c in reader.connections}
+        conns = [c for c in reader.connections if c.topic == "/vision/objects"]
+        bag_stamps = [
+            ns_of(deserialize_message(raw, TrackedObjectArray).header.stamp)
+            for _, _, raw in reader.messages(connections=conns)
+        ]
     # played beside the live world on remapped topics, so the two do not mix
     node = ros_node("sqlite_replay")
     heard = {
@@ -160,6 +165,7 @@ def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
         "/conveyor_sim/truth": listen(node, ObjectTruth, "/replayed/truth", EVENTS_QOS),
     }
     with spin(node):
+        launched = time.time()
         rep = ros_process(
             "replay",
             args=[
@@ -182,13 +188,17 @@ def test_topics_that_appear_later_are_recorded_and_a_sqlite3_bag_replays(
     frames = heard["/vision/objects"].messages
     truths = {t.object_id for t in heard["/conveyor_sim/truth"].messages}
     assert {o.id for f in frames for o in f.objects} <= truths
-    # stamped as captured now (the shift): a frame is received within 0.3 s of its stamp
-    lag = [
-        t - ns_of(f.header.stamp) * 1e-9
-        for f, t in zip(frames, heard["/vision/objects"].times, strict=True)
-    ]
-    assert min(lag) > 0.0, lag
-    assert max(lag) < 0.3, lag
+    # stamped as captured now: every stamp moved by one constant, which puts the first frame
+    # after the replay's launch, no frame stamped after it was received, and a typical frame
+    # received within 0.3 s of its stamp (the first few may come in one burst as the DDS
+    # finishes matching: a CI run received the first five 0.35-0.2 s late, 33 ms apart)
+    stamps = [ns_of(f.header.stamp) for f in frames]
+    shifts = {s - b for s, b in zip(stamps, bag_stamps, strict=True)}
+    assert len(shifts) == 1, shifts
+    assert stamps[0] * 1e-9 > launched, (stamps[0] * 1e-9, launched)
+    lag = sorted(t - s * 1e-9 for s, t in zip(stamps, heard["/vision/objects"].times, strict=True))
+    assert lag[0] > 0.0, lag
+    assert lag[len(lag) // 2] < 0.3, lag
 
 
 @pytest.mark.ros

@@ -1,6 +1,7 @@
-"""The key one: the bundled bag replayed into driver (ideal mock) + state + planner + the world
-in replay mode. The world judges the replayed objects as its own; the planner's ledger must
-agree with it per object, and nearly every object must be placed."""
+"""The key one: the bundled bag replayed into driver (ideal mock) + planner + the world in replay
+mode. The world judges the replayed objects as its own; the planner's ledger must agree with it
+per object, and nearly every object must be placed. No state node: nothing here reads tcp_pose,
+and it took a third of a core of this loaded machine (test_state_ros and the demo run it)."""
 
 from __future__ import annotations
 
@@ -32,9 +33,13 @@ def test_the_bundled_bag_replayed_into_the_stack_is_picked_and_judged(
     # the world of test_stack_ros (joint-state gaps up to 50 ms judged), fed by the replay
     pf = stack_params(tmp_path, "ideal", {"source": "replay"})
     driver = ros_process("driver", params_file=pf, ready=r"active: control loop running")
-    ros_process("state", params_file=pf, ready=r"state node ready")
     planner = ros_process("planner", params_file=pf, ready=r"picking resumes", timeout=60)
-    sim = ros_process("conveyor_sim", params_file=pf, ready=r"conveyor_sim ready: source replay")
+    # The world only judges here (the bag has the belt and the camera); in a cell the physics
+    # it stands for takes no CPU from the robot's computer: nice 10 (its 35 % of a core took
+    # turns with the driver's goal checks on this machine's two shared cores)
+    sim = ros_process(
+        "conveyor_sim", params_file=pf, ready=r"conveyor_sim ready: source replay", nice=10
+    )
     node = ros_node("replay_stack_test")
     events: list[PickEvent] = []
     outcomes: list[WorldOutcome] = []

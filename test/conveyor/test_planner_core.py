@@ -218,7 +218,8 @@ def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
     state report the truth). Every cycle runs as planned (no driver); each picked object's
     error is |planned grasp point - true object position at the pick time| [m]."""
     rng = np.random.default_rng(3)
-    cfg = PlannerConfig(retarget_max=15e-3 if retarget else 0.0)
+    # no driver answers here: the margin is send_margin throughout (first_margin 0)
+    cfg = PlannerConfig(retarget_max=15e-3 if retarget else 0.0, first_margin=0.0)
     pp = PickPlanner(dyn.config, cfg, dyn)
     gap, t_step, v1 = 0.4, 4.0, 0.508
     arrivals = [(k * gap, rng.uniform(-0.12, 0.12), rng.uniform(-3, 3)) for k in range(20)]
@@ -276,22 +277,28 @@ def test_re_targeting_removes_the_error_of_a_belt_speed_change(dyn) -> None:
     assert max(on.values()) < 1e-4
 
 
-def test_a_late_start_refusal_stops_chaining_until_the_cycles_in_flight_are_done(dyn) -> None:
-    """A host stall slipped the driver's schedule: the next cycle was refused as starting late.
-    Its object is queued again, and no new cycle is chained onto the ones in flight (their
-    real ends are unknown: each new one would be refused late too, the cascade that lost 15
-    objects); once they are done, a new chain starts from now."""
+def _two_cycles_sent(dyn):
+    """``_one_cycle_sent`` and a second object "b" (10 frames), planned and sent behind it:
+    (planner, first plan, second plan, now)."""
     pp, first, now = _one_cycle_sent(dyn, offset=0.0)
-    for k in range(10):  # a second object, planned behind the first
+    for k in range(10):
         t = now + 0.033 * (k + 1)
         pp.on_belt(t, V * t, V, True)
         pp.on_detection(
             t, Detection("b", "box", t, (-0.78 + V * 0.033 * k, -0.05, -0.70), 0.0, V * t)
         )
-    now = t
-    second = pp.plan_next(now, driver_ready=True)
+    second = pp.plan_next(t, driver_ready=True)
     assert second is not None
-    assert pp.sent(now, second)
+    assert pp.sent(t, second)
+    return pp, first, second, t
+
+
+def test_a_late_start_refusal_stops_chaining_until_the_cycles_in_flight_are_done(dyn) -> None:
+    """A host stall slipped the driver's schedule: the next cycle was refused as starting late.
+    Its object is queued again, and no new cycle is chained onto the ones in flight (their
+    real ends are unknown: each new one would be refused late too, the cascade that lost 15
+    objects); once they are done, a new chain starts from now."""
+    pp, first, second, now = _two_cycles_sent(dyn)
     assert second.t_start >= first.t_end - 1e-9
     pp.finished(now, "b", False, "LATE_START: 7 ms late", not_run=True, late=True)
     assert pp.chain_late
@@ -304,3 +311,36 @@ def test_a_late_start_refusal_stops_chaining_until_the_cycles_in_flight_are_done
     assert cand is not None
     assert not pp.chain_late
     assert cand.t_ready >= later + pp.margin()
+
+
+def test_a_cycle_refused_for_arriving_late_leaves_the_chain_going(dyn) -> None:
+    """The driver answered the second cycle after its start (a slow answer: it refused it on
+    arrival, LATE_START). The first cycle's schedule is intact: the object is queued again and
+    the next cycle is chained onto the first at once, not after it is done."""
+    pp, first, second, now = _two_cycles_sent(dyn)
+    assert second.t_start >= first.t_end - 1e-9
+    pp.finished(
+        now, "b", False, "LATE_START: 310 ms late", not_run=True, late=True, arrived_late=True
+    )
+    assert not pp.chain_late
+    assert pp.entries["b"].state is State.QUEUED
+    cand = pp.candidates(now, driver_ready=True)
+    assert cand is not None
+    assert cand.t_ready == pytest.approx(max(first.t_end, now + pp.margin() + 0.2))
+    assert [t.id for t in cand.tracks] == ["b"]
+
+
+def test_the_send_margin_is_first_margin_until_three_answers_are_known(dyn) -> None:
+    """The first cycles go out ``first_margin`` ahead (a loaded start answered its first goals
+    180-320 ms after they were sent: refused LATE_START at the 0.12 s send_margin); from the
+    third answer on, 1.5 × the p90 of the answers, at least send_margin."""
+    pp = PickPlanner(dyn.config, PlannerConfig(send_margin=0.12, first_margin=0.4), dyn)
+    assert pp.margin() == pytest.approx(0.4)
+    pp.answer_times += [0.02, 0.03]
+    assert pp.margin() == pytest.approx(0.4)
+    pp.answer_times.append(0.04)
+    assert pp.margin() == pytest.approx(0.12)  # 1.5 × 0.038 < send_margin
+    pp.answer_times += [0.3] * 5
+    assert pp.margin() == pytest.approx(0.45)
+    with pytest.raises(ValueError, match="first_margin"):
+        PlannerConfig(first_margin=-1.0)

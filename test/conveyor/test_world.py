@@ -324,6 +324,45 @@ def test_a_grasp_within_tolerance_carries_the_object_to_the_place_station(
     assert oid not in {d.true_id for f in later for d in f.detections}
 
 
+def test_a_grasp_after_a_decelerating_approach_is_judged_on_the_samples_after_it(
+    kin: Kinematics,
+) -> None:
+    """The tool comes down decelerating at 150 m/s² (the planner's a_max) and tracks the
+    object from t_c on; the vacuum closes 5 ms later and the joint stream has a 28 ms gap
+    around it (a loaded machine; the stack tests interpolate gaps up to 50 ms). Interpolated
+    across the gap, the tool seemed more than the 0.05 m/s tolerance off the object (a false
+    failed grasp); judged on the first sample after the switch, it is on it."""
+    world, oid = grasp_scene(kin, max_joint_gap=0.05)
+    t_c, a = 1.1, 150.0
+
+    def sample(t: float) -> None:
+        s = truth(world, oid, t)
+        yaw = wrap_angle(math.remainder(s.yaw, 0.5 * math.pi))
+        lag = max(t_c - t, 0.0)  # above the object, coming down, until t_c
+        up, down = np.array([0.0, 0.0, 0.5 * a * lag**2]), np.array([0.0, 0.0, -a * lag])
+        X = np.array([*(s.position + up), float(kin.plate_angle(yaw))])
+        Xd = np.array([*(s.velocity + down), 0.0])
+        q = kin.joints_from_pose(X)
+        assert world.add_joint_state(t, q, kin.joint_velocity(X, q, Xd))
+
+    for t in [*np.arange(1.07, t_c - 0.019 + 1e-9, 0.004), *np.arange(t_c + 0.009, 1.2, 0.004)]:
+        sample(float(t))
+    world.vacuum(t_c + 0.005, True)
+    _frames, verdicts = run(world, 1.2)
+    assert verdicts == []
+    assert truth(world, oid, 1.15).attached
+    verdicts = place(world, kin, 1.3)
+    assert [(v.object_id, v.outcome) for v in verdicts] == [(oid, Outcome.PLACED)]
+    assert verdicts[0].velocity_error < 1e-4
+    assert verdicts[0].interception_error < 1e-5
+    assert verdicts[0].grasp_time == t_c + 0.005
+    # the interpolation across the gap, what the grasp was judged on before
+    tool = world.tool_state(t_c + 0.005)
+    assert tool is not None
+    dv = float(np.linalg.norm(tool.velocity - [0.5, 0.0, 0.0]))  # the belt's velocity
+    assert dv > world.config.grasp_velocity_tolerance, dv
+
+
 def test_a_grasp_10_mm_off_fails_and_the_object_stays_on_the_belt(kin: Kinematics) -> None:
     world, oid = grasp_scene(kin)
     feed_tracking(world, kin, oid, 1.0, 1.2, offset=(0.0, 0.010, 0.0))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -399,6 +400,25 @@ def test_a_queued_goal_replaces_those_at_or_after_its_start_and_cancel_removes_o
     assert ctl.queue == [newer]
 
 
+def test_cancel_finds_its_goal_by_identity_among_queued_ones(dyn) -> None:
+    """Cancelling the running goal while others are queued stops the robot (CANCELED), and a
+    queued goal behind another is removed. ``goal in queue`` compared goals field by field, their
+    plans' arrays too: 'operands could not be broadcast' for plans of different lengths (the
+    planner's cancel of a broken chain failed and the robot ran on), an ambiguous truth value
+    for equal ones."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, _ = _chain(ctl, go, back, start, 4, t)  # running + 3 queued
+    t = run(ctl, t, start + 0.3 * go.duration, log)
+    ctl.cancel(goals[2], t)  # behind goals[1] in the queue
+    assert goals[2].status is GoalStatus.CANCELED
+    assert ctl.queue == [goals[1], goals[3]]
+    ctl.cancel(goals[0], t)
+    t = run(ctl, t, t + 0.3, log)
+    assert goals[0].status is GoalStatus.CANCELED, goals[0].message
+    assert ctl.mode is Mode.IDLE
+    assert np.abs(ctl.desired[1]).max() == 0.0  # stopped
+
+
 def _bumped(samples, amp: float):
     """The same motion with a smooth detour of ``amp`` rad on joint_1 in its middle: the same
     duration, start and end (a re-targeted cycle). b = sin⁴(πt/T) and its exact derivatives."""
@@ -512,6 +532,40 @@ def test_a_replan_of_the_running_slot_is_spliced_in_and_the_chain_stays(dyn) -> 
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
 
 
+@pytest.mark.parametrize("at", [0.6, 0.95])
+def test_a_replan_that_arrives_after_it_departs_from_the_running_goal_is_refused(dyn, at) -> None:
+    """A re-plan of the running slot is a promise about what is still to come. One that
+    departs from the part already run by more than replan_tolerance (a re-targeted pick cycle
+    answered late by a loaded machine: spliced in after the grasp, its correction faded
+    through it and the grasp failed 5.5 mm off) is refused, LATE_START; the running goal runs
+    on untouched, the chain after it stays. Also at 95 %, where the re-plan (a detour in the
+    middle, as a re-target's grasp) is back on the running plan: the past counts, not the
+    present (a re-target 53 ms before its cycle's end was spliced in). The same re-plan at
+    20 %, where it departs by less, is spliced in (test above)."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    goals, starts = _chain(ctl, go, back, start, 3, t)
+    t = run(ctl, t, starts[0] + at * go.duration, log)
+    bumped = _bumped(go.samples, 2e-3)  # 2 mrad off the running plan half-way
+    k0 = len(log)
+    with pytest.raises(GoalRejected, match="too late to splice") as err:
+        ctl.submit(plan_of(ctl, bumped, starts[0] + 3e-6), t)
+    assert err.value.code is ResultCode.LATE_START
+    assert "departs from it (by 0.0020 rad on joint_1" in str(err.value)
+    assert ctl.goal is goals[0]
+    assert ctl.queue == goals[1:]
+    t = run(ctl, t, starts[2] + go.duration + 0.05, log)
+    assert [g.status for g in goals] == [GoalStatus.SUCCEEDED] * 3, [g.message for g in goals]
+    # the running plan was followed exactly after the refusal, to its end
+    rest = [e for e in log[k0:] if e[0] <= starts[1]]
+    assert len(rest) >= 5  # the rest of the 0.12 s move
+    tl = np.array([e[0] for e in rest])
+    q = np.array([e[1] for e in rest])
+    planned = np.array(
+        [np.interp(tl - starts[0], go.samples.t, go.samples.q[:, j]) for j in range(4)]
+    ).T
+    assert np.abs(q - planned).max() < 1e-5
+
+
 def test_a_goal_taken_up_in_its_past_does_not_switch_its_past_outputs_late(dyn) -> None:
     """A goal that is not a re-plan of the running slot (stamped 1 ms off it: another slot for
     the driver), spliced in a fifth into its schedule: its vacuum-on, due 10 % into it, is not
@@ -583,7 +637,7 @@ def test_a_queued_goal_a_late_period_passed_starts_on_its_schedule(dyn, late) ->
     np.testing.assert_allclose(log[kb][1], want, atol=1e-9)
 
 
-@pytest.mark.parametrize("late", [0.004, 0.02])
+@pytest.mark.parametrize("late", [0.0004, 0.004, 0.02])
 def test_a_goal_that_arrives_late_at_an_idle_robot_starts_on_its_schedule(dyn, late) -> None:
     """A goal that reaches the idle robot ``late`` s after its stamp (validated slowly on a
     loaded machine; within catch_up): it starts on its schedule through a splice instead of
@@ -596,12 +650,53 @@ def test_a_goal_that_arrives_late_at_an_idle_robot_starts_on_its_schedule(dyn, l
     k0 = len(log)
     g = ctl.submit(plan, t)
     assert g.plan.start == pytest.approx(t - late)
-    assert ctl.caught_up == 1
+    # beyond a period: caught up through a checked splice; within one: its own plan, no splice
+    assert ctl.caught_up == (1 if late > DT else 0)
     t = run(ctl, t, t + go.duration + 0.05, log)
     assert g.status is GoalStatus.SUCCEEDED, g.message
     q = np.array([e[1] for e in log[k0 - 3 : k0 + 80]])
     qd = np.array([e[2] for e in log[k0 - 3 : k0 + 80]])
     assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05
+
+
+@pytest.mark.parametrize("frac", [0.3, 0.9])
+@pytest.mark.parametrize("tolerance", [0.002, float("inf")])
+def test_a_queued_goal_due_at_an_idle_robot_keeps_its_schedule(dyn, frac, tolerance) -> None:
+    """A goal waiting in a gap of the chain falls due at the idle robot between two periods, a
+    fraction ``frac`` of a period after its stamp. A time-bound one starts on its stamp (it was
+    slipped to the period: every cycle after a wait met the belt up to one period late, 0.5 mm
+    at 0.5 m/s, the ideal bench's largest errors); one with no start tolerance still slips."""
+    ctl, go, back, log, t, start = _at_pick(dyn)
+    g0 = ctl.submit(plan_of(ctl, go.samples, start), t)
+    s1 = t + round((go.duration + 0.15) / DT) * DT + frac * DT  # between two periods
+    plan = plan_of(ctl, back.samples, s1)
+    plan.start_tolerance = tolerance
+    g1 = ctl.submit(plan, t)  # queued behind the running g0, a gap of ~0.1 s after it
+    assert ctl.queue == [g1]
+    k0 = len(log)
+    t = run(ctl, t, s1 - 0.02, log)
+    assert g0.status is GoalStatus.SUCCEEDED, g0.message
+    assert ctl.mode is Mode.IDLE
+    t = run(ctl, t, s1 + back.duration + 0.05, log)
+    assert g1.status is GoalStatus.SUCCEEDED, g1.message
+    if math.isfinite(tolerance):
+        assert g1.plan.start == pytest.approx(s1, abs=1e-12)
+        assert g1.started_at == pytest.approx(s1, abs=1e-12)
+        # no splice to check in the loop's period (a catch-up's check cost 7.6 ms of it): the
+        # set-point is the plan at its own time from the first period on
+        assert ctl.caught_up == 0
+        i0 = next(k for k, e in enumerate(log) if e[0] > s1)
+        np.testing.assert_allclose(log[i0][1], g1.plan.sample(log[i0][0] - s1)[0], atol=1e-12)
+        np.testing.assert_allclose(log[i0][2], g1.plan.sample(log[i0][0] - s1)[1], atol=1e-12)
+    else:
+        assert g1.plan.start > s1 + 1e-6  # slipped to the period
+    q = np.array([e[1] for e in log[k0:]])
+    qd = np.array([e[2] for e in log[k0:]])
+    assert np.abs(np.diff(q, axis=0)).max() <= np.abs(qd).max() * DT * 1.05  # no jump
+    # on schedule, the set-point is the plan at its own time once the splice has faded
+    i = next(k for k, e in enumerate(log) if e[0] >= s1 + 0.1)
+    tq = log[i][0] - g1.plan.start
+    np.testing.assert_allclose(log[i][1], g1.plan.sample(tq)[0], atol=1e-12)
 
 
 @pytest.fixture(scope="module")

@@ -250,9 +250,12 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
     a, _ = adept_from_home(dyn)
     res = client.result(client.send(trajectory_msg(a.samples)))
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
-    # a slow first move (20 m/s²), so the second goal surely arrives while it runs
+    # a slow first move (5 m/s², 0.65 s), so the second goal surely arrives while it runs: the
+    # driver validates a goal before it reaches the loop (about 20 ms alone, but 60-280 ms were
+    # measured here with joint_states at 1 kHz in the same process; at 20 m/s², 0.32 s, the
+    # second goal sometimes came after the first had ended)
     b = plan_move(
-        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=5.0), dynamics=dyn
     )
     # a different goal from PICK to a new place, starting "now" (t = 0): it must splice (at
     # 50 m/s² and with a 150 ms blend: a plan at the drives' peak torque leaves no room for the
@@ -269,13 +272,18 @@ def test_new_goal_splices_without_jump(driver, dyn) -> None:
     start = now_s(client) + 0.3
     first = client.send(trajectory_msg(b.samples, start_delay=0.3, node=client.node))
     wait_until(
-        lambda: now_s(client) >= start + 0.3 * b.duration, 5, "first goal under way", poll=5e-4
+        lambda: now_s(client) >= start + 0.15 * b.duration, 5, "first goal under way", poll=5e-4
     )
     n0 = len(client.joint_states)
+    sent = now_s(client) - start
     second = client.send(other_msg)
+    answered = now_s(client) - start
     res1 = client.result(first)
-    assert res1.error_code == ResultCode.PREEMPTED
     res2 = client.result(second)
+    assert res1.error_code == ResultCode.PREEMPTED, (
+        f"the second goal, sent {sent:.3f} s and accepted {answered:.3f} s after the first's "
+        f"start, found it over ({b.duration:.3f} s): {res2.error_string}"
+    )
     assert res2.error_code == ResultCode.SUCCESSFUL, res2.error_string
     js = client.joint_states[max(n0 - 50, 0) :]
     t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in js])
@@ -387,15 +395,24 @@ def _set_hw_param(node, name: str, value) -> None:
 )
 def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, words) -> None:
     client = driver(hardware={"fidelity": "servo"})
-    a, _ = adept_from_home(dyn)
-    client.result(client.send(trajectory_msg(a.samples)))
-    # a slower move (20 m/s²) leaves time for the fault to hit it in motion
+    # to the pick pose, gently (the faults are the subject here, not the tracking of a fast
+    # move: the 94 ms time-optimal one was aborted now and then on a loaded machine, and the
+    # next move's start was then refused as 0.23 rad away)
+    home = np.array([*dyn.kin.home_pose[:3], 0.0])
+    a = plan_move(
+        dyn.config, home, PICK, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
+    )
+    res_a = client.result(client.send(trajectory_msg(a.samples)))
+    assert res_a.error_code == ResultCode.SUCCESSFUL, res_a.error_string
+    # a slow move (4 m/s², 0.72 s) leaves time for the fault to hit it in motion: the
+    # parameter change takes 0.1-0.25 s to reach the loop, and at 20 m/s² (0.32 s) it came
+    # with 20 ms of the move left, too late to build a following error (the goal succeeded)
     b = plan_move(
-        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0), dynamics=dyn
+        dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL, a_max=4.0), dynamics=dyn
     )
     start = now_s(client) + 0.3
     handle = client.send(trajectory_msg(b.samples, start_delay=0.3, node=client.node))
-    wait_until(lambda: now_s(client) >= start + 0.25 * b.duration, 5, "in motion", poll=5e-4)
+    wait_until(lambda: now_s(client) >= start + 0.1 * b.duration, 5, "in motion", poll=5e-4)
     _set_hw_param(client.node, fault, value)
     res = client.result(handle)
     assert res.error_code == code, res.error_string
@@ -416,15 +433,20 @@ def test_faults_end_in_safe_stop_and_reset(driver, dyn, fault, value, code, word
     wait_until(lambda: last_stamp() > t_enabled + 0.05, 5, "joint states after the reset")
     q = client.latest_q()
     X = dyn.kin.pose_from_joints(q)
+    # The robot moves again after the reset. At 20 m/s², as the move the fault hit: the
+    # time-optimal move at the full 150 m/s² had a joint_4 following error of 0.043-0.054 rad
+    # on the servo mock (model mismatch 5 %, late periods under load), at the 0.05 rad path
+    # tolerance, which is what failed this test now and then, not the reset.
     back = plan_move(
         dyn.config,
         np.r_[X[:3], dyn.kin.tool_yaw(X[3])],
         PLACE,
-        MoveOptions(law=Law.TIME_OPTIMAL),
+        MoveOptions(law=Law.TIME_OPTIMAL, a_max=20.0),
         dynamics=dyn,
     )
     res = client.result(client.send(trajectory_msg(back.samples)))
     assert res.error_code == ResultCode.SUCCESSFUL, res.error_string
+    assert max(res.max_following_error) < 0.025, res.max_following_error
 
 
 def test_gripper_outputs_fire_within_one_period(driver, dyn) -> None:

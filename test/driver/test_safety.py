@@ -101,6 +101,52 @@ def test_steep_segment_between_points_is_refused(dyn) -> None:
     assert "acceleration" in str(err) or "velocity" in str(err)
 
 
+@pytest.mark.parametrize("derivs", ["linear", "cubic", "quintic"])
+def test_segment_bounds_contain_the_motion_between_the_points(derivs) -> None:
+    """The Bernstein bounds the checker clears segments with hold everywhere in the segment:
+    against the motion sampled 10⁴ times per second, on random plans of every interpolation."""
+    from par4_driver.control.validation import dense_samples, segment_bounds
+    from par4_driver.model.limits import JointLimitSet
+
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        n = int(rng.integers(2, 12))
+        t = np.cumsum(np.r_[0.0, rng.uniform(1e-3, 0.3, n - 1)])
+        q = rng.uniform(-0.5, 0.5, (n, 4))
+        qd = rng.uniform(-3, 3, (n, 4)) if derivs != "linear" else np.empty((0, 4))
+        qdd = rng.uniform(-50, 50, (n, 4)) if derivs == "quintic" else np.empty((0, 4))
+        plan = plan_from_points(
+            NAMES, t.tolist(), q.tolist(), qd.tolist(), qdd.tolist(), [], JointLimitSet()
+        )
+        bounds = segment_bounds(plan)
+        T, *values = dense_samples(plan, 1e-4, 64)
+        seg = np.clip(np.searchsorted(plan.t, T, side="right") - 1, 0, n - 2)
+        for k, x in enumerate(values if derivs != "linear" else values[:1]):
+            lo, hi = bounds[2 * k][seg], bounds[2 * k + 1][seg]
+            eps = 1e-9 * (1.0 + np.abs(x).max())
+            assert np.all(x >= lo - eps)
+            assert np.all(x <= hi + eps)
+
+
+def test_a_planned_cycle_is_cleared_by_its_segment_bounds(dyn) -> None:
+    """The bounds are tight for planned motion: every segment of a time-optimal move sent as
+    1 ms points is cleared without sampling (else the checker pays for the bounds and for the
+    samples), and the bounds exceed the motion's own extremes by under 2 % (0.9 % for the
+    acceleration of this move: a limit that close above a plan's peak still clears it)."""
+    from par4_driver.control.validation import dense_samples, segment_bounds
+
+    ctl, _ = make(dyn)
+    move = plan_move(dyn.config, PICK, PLACE, MoveOptions(law=Law.TIME_OPTIMAL), dynamics=dyn)
+    s = move.samples
+    plan = points(ctl, s.t, s.q, s.qd, s.qdd)
+    bounds = segment_bounds(plan)
+    assert np.all(ctl.checker._within_limits(*bounds))
+    _, *values = dense_samples(plan, 1e-5, 64)
+    for k, x in enumerate(values):
+        span = np.abs(x).max()
+        assert max(-bounds[2 * k].min(), bounds[2 * k + 1].max()) <= span * 1.02
+
+
 @pytest.mark.parametrize("end", [2**31 - 1, 1e5, 3600.0])
 def test_validation_is_bounded_whatever_the_duration(dyn, end) -> None:
     """Defect 3: a huge time_from_start costs neither memory nor time (and never crashes)."""

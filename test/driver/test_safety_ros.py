@@ -283,6 +283,17 @@ def test_a_long_goal_does_not_stall_the_loop(driver, dyn):
     assert handling < 50.0
     assert client.process.proc.poll() is None
     assert "missed its deadline" not in client.process.output
+    # the goal's intake is reported: request -> hand-over, and the CPU of its check within it
+    state = {
+        kv.key: kv.value
+        for st in diags[-1].status
+        if st.name == "par4_driver: state"
+        for kv in st.values
+    }
+    intake = [float(v) for v in state["goal_intake_ms"].split("/")]
+    check = [float(v) for v in state["goal_check_cpu_ms"].split("/")]
+    assert 0.0 < check[0] <= intake[0]  # one goal: p50 = p90 = max
+    assert intake[0] == intake[1] == intake[2]
 
 
 def test_state_of_home_joint_helpers(dyn):

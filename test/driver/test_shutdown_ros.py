@@ -77,6 +77,9 @@ def test_driver_and_state_stop_cleanly_on(ros_process, tmp_path, sig) -> None:
         proc.proc.wait(15)
         assert proc.proc.returncode == 0, proc.output
         assert "Traceback" not in proc.output, proc.output
+    # a joint state published as the context shut down was reported as a handler failure
+    # ("event 'js' handler failed: RCLError(... context is invalid)"), now and then
+    assert "handler failed" not in drv.output, drv.output
     # the driver stopped its control loop process (no orphan: its pid is gone)
     loop_pid = int(drv.output.split("control loop process ")[1].split()[0])
     time.sleep(0.5)

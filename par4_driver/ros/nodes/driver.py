@@ -17,6 +17,7 @@ cleanup and shutdown stop the robot and end it.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import math
 import threading
@@ -92,6 +93,13 @@ __all__ = ["EXECUTOR_THREADS", "DriverNode", "main"]
 #: goal to end and arrived late (OLD_HEADER_TIMESTAMP): queue_depth is capped at this − 3.
 EXECUTOR_THREADS = 8
 
+#: how long the action server keeps a finished goal for a late result request [s]. rclpy's
+#: default, 900 s, kept every goal's request (a 400-point cycle: ~0.3 MB of Python message
+#: objects) and its result future: at 2.5 cycles/s the driver grew by 0.6-0.8 MB/s, and every
+#: action-server event walked the futures of all goals kept. A client asks for the result
+#: right after the goal is accepted (par4_planner, rclpy and rclcpp clients all do).
+RESULT_TIMEOUT = 30
+
 
 class DriverNode(LifecycleNode):
     """Thin lifecycle adapter around the control loop process (see the module docstring)."""
@@ -121,6 +129,9 @@ class DriverNode(LifecycleNode):
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)
         self.loop: LoopClient | None = None
+        # per goal: wall time from its request to its hand-over to the loop, and the CPU time
+        # of its validation [s] (diagnostics: what a client's send margin must cover)
+        self._intake: collections.deque[tuple[float, float]] = collections.deque(maxlen=100)
         self._group = ReentrantCallbackGroup()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter("auto_start").value:
@@ -295,6 +306,7 @@ class DriverNode(LifecycleNode):
             goal_callback=self._on_goal,
             cancel_callback=lambda _g: CancelResponse.ACCEPT,
             callback_group=self._group,
+            result_timeout=RESULT_TIMEOUT,
             goal_service_qos_profile=deep,
             result_service_qos_profile=deep,
             cancel_service_qos_profile=deep,
@@ -337,6 +349,15 @@ class DriverNode(LifecycleNode):
     def _on_loop_event(self, item: pr.Event) -> None:
         if not self.context.ok():  # shutting down (Ctrl-C): the loop is stopping the robot
             return
+        try:
+            self._publish_loop_event(item)
+        except RCLError:
+            # the context shut down between the check above and the publish (every Ctrl-C
+            # printed "event 'js' handler failed: ... publisher's context is invalid")
+            if self.context.ok():
+                raise
+
+    def _publish_loop_event(self, item: pr.Event) -> None:
         if isinstance(item, pr.JointStateEvent):
             stamp_ns, q, qd, effort = item.stamp_ns, item.position, item.velocity, item.effort
             msg = JointState()
@@ -452,6 +473,7 @@ class DriverNode(LifecycleNode):
             ticket = self._next_ticket
             self._next_ticket += 1
         outcome: object
+        wall0, cpu0 = time.monotonic(), time.thread_time()
         try:
             plan, now = self._plan(request.trajectory, request.outputs, request)
         except GoalRejected as err:
@@ -459,6 +481,7 @@ class DriverNode(LifecycleNode):
         except Exception as err:  # whatever went wrong, the next goals must get their turn
             outcome = GoalRejected(ResultCode.INVALID_GOAL, f"goal validation failed: {err!r}")
             plan = None
+        cpu = time.thread_time() - cpu0
         with self._order:
             while self._serving != ticket:
                 self._order.wait()
@@ -471,6 +494,7 @@ class DriverNode(LifecycleNode):
             finally:
                 self._serving += 1
                 self._order.notify_all()
+        self._intake.append((time.monotonic() - wall0, cpu))
         with self._submitted_lock:
             self._submitted[id(request)] = (request, outcome)  # the handle keeps this request
         return GoalResponse.ACCEPT
@@ -664,9 +688,23 @@ class DriverNode(LifecycleNode):
                 for k, v in st.get("goal_ends", {}).items()
             ),
             *(KeyValue(key=f"hardware.{k}", value=v) for k, v in st["hardware"].items()),
+            *self._intake_values(),
         ]
         arr.status = [loop_st, state]
         self.pub_diag.publish(arr)
+
+    def _intake_values(self) -> list[KeyValue]:
+        """The last 100 goals' intake: request to hand-over (what the client waits for before
+        the answer, and what its send margin must cover) and the CPU time of the validation
+        (the rest is the machine's other work), p50/p90/max [ms]."""
+        if not self._intake:
+            return []
+        a = np.array(list(self._intake)) * 1e3  # a copy in one step (goal threads append)
+        out = []
+        for k, name in ((0, "goal_intake_ms"), (1, "goal_check_cpu_ms")):
+            p50, p90, top = np.percentile(a[:, k], 50), np.percentile(a[:, k], 90), a[:, k].max()
+            out.append(KeyValue(key=name, value=f"{p50:.1f}/{p90:.1f}/{top:.1f}"))
+        return out
 
 
 def main(args: list[str] | None = None) -> None:
