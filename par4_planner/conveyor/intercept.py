@@ -239,6 +239,30 @@ class CyclePlanner:
         dist = float(np.linalg.norm((np.asarray(point) - self.place[:3])[:2]))
         return float(np.interp(dist, dd, tt))
 
+    def drifting_estimate(self, point: np.ndarray, velocity: np.ndarray, arrive: bool) -> float:
+        """Estimated duration [s] of a move between the place station and ``point`` that meets
+        (``arrive``) or leaves a belt moving at ``velocity`` [m/s].
+
+        ``plan_trajectory`` plans such a move in a frame drifting from rest to the belt
+        velocity, whose path ends at ``point`` − ½ v T (arriving; + ½ v T leaving), under
+        a_max less the drift's 15/8 |v| / T: the rest-to-rest table at that end point, times
+        √(a_max / (a_max − a_drift)), solved for T by three fixed-point steps. Within ±0.5 ms
+        of the planned approach and depart at 0.5 m/s, where ``move_estimate`` alone missed by
+        −2 to +8 ms (upstream picks longer), which cost a second plan of the approach in one
+        cycle of 20 (``bench/bench_conveyor.py --planning``).
+        """
+        p = np.asarray(point, dtype=float)
+        v = np.asarray(velocity, dtype=float)
+        sign = 1.0 if arrive else -1.0
+        a_max = self.config.options.a_max
+        T = self.move_estimate(p)
+        for _ in range(3):
+            a_drift = 1.875 * float(np.linalg.norm(v)) / max(T, 1e-3)
+            if a_drift >= 0.5 * a_max:
+                break  # plan_trajectory refuses such a move; the estimate does not matter
+            T = self.move_estimate(p - sign * 0.5 * v * T) * math.sqrt(a_max / (a_max - a_drift))
+        return T
+
     def cycle_estimate(self, point: np.ndarray) -> float:
         """Estimated whole cycle for a grasp at ``point`` [s]."""
         c = self.config
@@ -310,8 +334,10 @@ class CyclePlanner:
                 f"{t_out:.3f} s, before the robot is free at {t_ready:.3f} s",
             )
         yaw = self.grasp_yaw(track, float(self.place[3]))
-        p_guess = track.position(belt, max(t_ready, t_in))
-        t_pick = max(t_ready + self.move_estimate(p_guess), t_in)
+        t_pick = max(t_ready, t_in)
+        for _ in range(3):  # the object moves on while the tool gets there
+            p_guess = track.position(belt, t_pick)
+            t_pick = max(t_ready + self.drifting_estimate(p_guess, vel, arrive=True), t_in)
         approach = None
         lowered = 0
         it = 0
@@ -324,7 +350,11 @@ class CyclePlanner:
                     f"(downstream {c.window.downstream:.3f} m)",
                 )
             p = track.position(belt, t_pick)
-            hint = approach.duration if approach is not None else self.move_estimate(p)
+            hint = (
+                approach.duration
+                if approach is not None
+                else self.drifting_estimate(p, vel, arrive=True)
+            )
             approach = self._move(self.place, np.r_[p, yaw], options, end_velocity=vel, hint=hint)
             start = t_pick - approach.duration
             if start < t_ready - 1e-9:
@@ -350,7 +380,7 @@ class CyclePlanner:
             )
         assert approach is not None
         t_start = t_pick - approach.duration
-        X_pick = approach.cartesian([approach.duration]).X[0]
+        X_pick = approach.end_pose()
         dwell = ConstantVelocity(X_pick, vel, c.dwell, self.dyn, payload=self.loaded)
         X_lift = dwell.cartesian([c.dwell]).X[0]
         lift_yaw = float(self.dyn.kin.tool_yaw(X_lift[3]))
@@ -360,9 +390,9 @@ class CyclePlanner:
             options,
             start_velocity=vel,
             payload=self.loaded,
-            hint=self.move_estimate(X_lift[:3]),
+            hint=self.drifting_estimate(X_lift[:3], vel, arrive=False),
         )
-        X_place = depart.cartesian([depart.duration]).X[0]
+        X_place = depart.end_pose()
         hold = ConstantVelocity(X_place, np.zeros(3), c.release, self.dyn, payload=self.empty)
         seq = Sequence([approach, dwell, depart, hold])
         samples = seq.sample(c.period)

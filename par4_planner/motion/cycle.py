@@ -263,7 +263,7 @@ def plan_trajectory(
             opts = dataclasses.replace(options, a_max=options.a_max - a_drift)
             end[:3] = goal_arr[:3] - 0.5 * (v0 + v1) * T
             traj = _plan_trajectory(config, dyn, start, end, opts, payload, v0, v1)
-            miss = goal_arr[:3] - traj.cartesian([traj.duration]).X[0, :3]
+            miss = goal_arr[:3] - traj.end_pose()[:3]
             if np.linalg.norm(miss) <= DRIFT_TOLERANCE:
                 break
             T = traj.duration

@@ -98,27 +98,35 @@ class Sequence(Trajectory):
         )
 
     def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
+        """Resolve at the times ``t`` [s]: each piece's Cartesian samples, then the joints and
+        torques of all pieces that share dynamics and payload in one call (a cycle's four
+        pieces are two groups, empty and loaded: a call costs ~0.5 ms whatever its size)."""
         tt: F64 = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        out = []
-        for i, ti in self._split(tt):
-            piece = self.pieces[i]
-            c = piece.cartesian(ti - self.offsets[i])
-            q, qd, qdd, tau = resolve_joints(
-                piece.dynamics, c.X, c.Xd, c.Xdd, payload=piece.payload, check_limits=check_limits
-            )
-            out.append((c, q, qd, qdd, tau))
+        parts = [(i, self.pieces[i].cartesian(ti - self.offsets[i])) for i, ti in self._split(tt)]
         cat = np.concatenate
-        return TrajectorySamples(
-            tt,
-            cat([o[0].X for o in out]),
-            cat([o[0].Xd for o in out]),
-            cat([o[0].Xdd for o in out]),
-            cat([o[0].Xddd for o in out]),
-            cat([o[1] for o in out]),
-            cat([o[2] for o in out]),
-            cat([o[3] for o in out]),
-            cat([o[4] for o in out]),
+        X, Xd, Xdd, Xddd = (
+            cat([getattr(c, f) for _, c in parts]) for f in ("X", "Xd", "Xdd", "Xddd")
         )
+        rows = np.cumsum([0] + [c.X.shape[0] for _, c in parts])
+        q, qd, qdd, tau = (np.empty_like(X) for _ in range(4))
+        groups: dict[tuple[int, Payload | None], list[int]] = {}
+        for j, (i, _) in enumerate(parts):
+            piece = self.pieces[i]
+            groups.setdefault((id(piece.dynamics), piece.payload), []).append(j)
+        for members in groups.values():
+            idx = np.concatenate([np.arange(rows[j], rows[j + 1]) for j in members])
+            piece = self.pieces[parts[members[0]][0]]
+            r = resolve_joints(
+                piece.dynamics,
+                X[idx],
+                Xd[idx],
+                Xdd[idx],
+                payload=piece.payload,
+                check_limits=check_limits,
+            )
+            for out, val in zip((q, qd, qdd, tau), r, strict=True):
+                out[idx] = val
+        return TrajectorySamples(tt, X, Xd, Xdd, Xddd, q, qd, qdd, tau)
 
     def times(self, period: float) -> F64:
         """Every piece's own grid at ``period`` (each piece's end kept exactly), shifted."""

@@ -57,6 +57,19 @@ F64 = NDArray[np.float64]
 # a straight segment at exactly a_max evaluates to a_max (1 + 1e-8)).
 LIMIT_TOLERANCE = 1e-6
 
+# Relative rounding of the Cartesian discriminant in ``accel_bounds`` (of α a_max²) still
+# taken as zero: it admits accelerations at most ~1e-9 relative above a_max.
+D_ROUNDING = 1e-9
+
+# ``PathConstraints.ratios(screen=True)``: the torque and joint-acceleration uses interpolated
+# from the node rows are trusted below 1 − SCREEN_MARGIN (torque rows: less the dry friction's
+# jump 2 f_s / τ_lim as well, ``screen_margins``), the exact model is used above, on grids up to
+# SCREEN_MAX_STEP [m]. Apart from the friction jump the interpolation misses by < 0.03 of the
+# limit on conveyor moves at 2 and 4 mm, a seventh of this margin
+# (test_topp_screen_decides_as_the_exact_check measures it); coarser grids use the model only.
+SCREEN_MARGIN = 0.2
+SCREEN_MAX_STEP = 4e-3
+
 
 @dataclass(frozen=True, slots=True)
 class ToppLimits:
@@ -127,13 +140,26 @@ class PathConstraints:
             q = kin.joints_from_pose(X)
         except Exception as err:
             raise PlanningError(f"time-optimal law: path leaves the workspace: {err}") from err
-        q1, q2 = kin.joint_acceleration(X, q, X1, X2)  # q' and q'' (ṡ = 1, s̈ = 0)
+        q1, q2, Jx, jq = kin.joint_motion(X, q, X1, X2)  # q' and q'' (ṡ = 1, s̈ = 0)
         p = config.dynamics
         zero = np.zeros_like(X)
         sign = np.sign(q1)
-        C = dyn.torques(X, zero, zero, q, zero, zero, payload=payload) + p.f_s * sign
-        A = dyn.torques(X, zero, X1, q, zero, q1, payload=payload) - C + p.f_s * sign
-        B = dyn.torques(X, X1, X2, q, q1, q2, payload=payload) - C - p.f_v * q1
+        # the torques at rest, at s̈ = 1 and at ṡ = 1 in one call (one model evaluation's
+        # overhead instead of three; the Jacobians depend on the pose only)
+        n = s.size
+        t3 = dyn.torques(
+            np.concatenate([X, X, X]),
+            np.concatenate([zero, zero, X1]),
+            np.concatenate([zero, X1, X2]),
+            np.concatenate([q, q, q]),
+            np.concatenate([zero, zero, q1]),
+            np.concatenate([zero, q1, q2]),
+            payload=payload,
+            jacobians=(np.concatenate([Jx, Jx, Jx]), np.concatenate([jq, jq, jq])),
+        )
+        C = t3[:n] + p.f_s * sign
+        A = t3[n : 2 * n] - C + p.f_s * sign
+        B = t3[2 * n :] - C - p.f_v * q1
         jl = limits.joint_limits(config)
         tau, qdd, qd = jl.torque, jl.acceleration, jl.velocity
         rows_A = np.hstack([A, q1])
@@ -180,7 +206,11 @@ class PathConstraints:
         sq = np.sqrt(np.maximum(D, 0.0))
         lo = (-self.cart_beta * v2 - sq) / self.cart_alpha
         hi = (-self.cart_beta * v2 + sq) / self.cart_alpha
-        lo = np.where(D < 0, np.inf, lo)
+        # At the centripetal cap itself (v_cap from ``build``) D is 0 up to rounding, often
+        # -1e-12: one s̈ is admissible there, not none. Counting it infeasible sent every
+        # corner node of every move through ``with_torque_cap``'s search (0.9 ms a call).
+        rounding = D_ROUNDING * self.cart_alpha * self.a_max**2
+        lo = np.where(D + rounding < 0, np.inf, lo)
         rest = self.rows_B * v2[:, None] + self.rows_F * v[:, None] + self.rows_C
         A = self.rows_A
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -310,6 +340,7 @@ class PathConstraints:
         path: CompositePath,
         *,
         kinematic_first: bool = False,
+        screen: bool = False,
     ) -> dict[str, F64]:
         """Each constraint's use at samples (s, v, a, j) as a fraction of its limit (1 = at it).
 
@@ -321,12 +352,23 @@ class PathConstraints:
         ``kinematic_first``: when the Cartesian acceleration, joint speed or path jerk already
         exceeds its limit, the torque and joint-acceleration uses are not computed (returned
         as NaN): the profile is refused anyway, and the dynamic model is most of the cost.
+
+        ``screen``: the torque and joint-acceleration uses are first interpolated from the
+        node rows, and computed with the model only at the samples where that estimate is
+        above 1 − ``screen_margins``; elsewhere the estimate stands. Exact wherever a limit
+        can be reached; the others are within the rows' interpolation error of the exact value,
+        so whether the profile holds is decided as without it (the same law, bit for bit:
+        ``test_topp_screen_decides_as_the_exact_check``). Used only on grids up to
+        ``SCREEN_MAX_STEP``.
         """
 
+        # linear interpolation between the nodes (as np.interp, all columns at once)
+        k0 = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 2)
+        w = np.clip((s - self.s[k0]) / (self.s[k0 + 1] - self.s[k0]), 0.0, 1.0)
+
         def interp(arr: F64) -> F64:
-            if arr.ndim == 1:
-                return np.interp(s, self.s, arr)
-            return np.column_stack([np.interp(s, self.s, arr[:, i]) for i in range(arr.shape[1])])
+            ww = w if arr.ndim == 1 else w[:, None]
+            return arr[k0] + ww * (arr[k0 + 1] - arr[k0])
 
         e = path.evaluate(s)
         v2 = v * v
@@ -341,18 +383,28 @@ class PathConstraints:
         ):
             nan = np.full(s.shape, np.nan)
             return {**kinematic, "torque": nan, "joint acceleration": nan}
-        if self.dyn is None:
+        lim = interp(self.rows_lim)
+        exact = np.ones(s.shape, dtype=bool)
+        if self.dyn is None or (screen and self.s[1] - self.s[0] <= SCREEN_MAX_STEP * 1.0001):
             rows = interp(self.rows_A) * a[:, None] + interp(self.rows_B) * v2[:, None]
             rows += interp(self.rows_F) * v[:, None] + interp(self.rows_C)
-        else:
+            rows = np.abs(rows) / lim
+            if self.dyn is None:
+                exact[:] = False
+            else:
+                exact = np.any(rows > 1.0 - self.screen_margins(lim), axis=1)
+        if self.dyn is not None and np.any(exact):
             # exact: the same IGM, joint motion and dynamic model as the resolved trajectory
-            X = np.column_stack([e.p, e.theta])
-            X1 = np.column_stack([e.dp, e.dtheta])
-            Xd = X1 * v[:, None]
-            Xdd = X1 * a[:, None] + np.column_stack([e.ddp, e.ddtheta]) * v2[:, None]
+            k = np.flatnonzero(exact)
+            X = np.column_stack([e.p[k], e.theta[k]])
+            X1 = np.column_stack([e.dp[k], e.dtheta[k]])
+            Xd = X1 * v[k, None]
+            Xdd = X1 * a[k, None] + np.column_stack([e.ddp[k], e.ddtheta[k]]) * v2[k, None]
             _, _, qdd, tau = resolve_joints(self.dyn, X, Xd, Xdd, payload=self.payload)
-            rows = np.hstack([tau, qdd])
-        rows = np.abs(rows) / interp(self.rows_lim)
+            if np.all(exact):
+                rows = np.abs(np.hstack([tau, qdd])) / lim
+            else:
+                rows[k] = np.abs(np.hstack([tau, qdd])) / lim[k]
         return {
             "cartesian acceleration": kinematic["cartesian acceleration"],
             "torque": rows[:, :4].max(axis=1),
@@ -361,13 +413,28 @@ class PathConstraints:
             "path jerk": kinematic["path jerk"],
         }
 
+    def screen_margins(self, lim: F64) -> F64:
+        """Per row, how far below its limit an interpolated use is trusted (``ratios``):
+        ``SCREEN_MARGIN``, plus on torque rows the dry friction's jump 2 f_s / τ_lim (its sign
+        flips between two nodes where q' changes sign; the interpolation then misses by up to
+        the whole jump)."""
+        f_s = self.dyn.params.f_s if self.dyn is not None else 0.0
+        out = np.full(lim.shape, SCREEN_MARGIN)
+        out[:, :4] += 2.0 * f_s / lim[:, :4]
+        return out
+
     def use_profile(self, law: TimeLaw, path: CompositePath) -> tuple[F64, F64]:
         """(s, largest constraint use) at every break and mid-piece of ``law``."""
         s, ratios = self.use_by_constraint(law, path)
         return s, np.max(np.stack(list(ratios.values())), axis=0)
 
     def use_by_constraint(
-        self, law: TimeLaw, path: CompositePath, *, kinematic_first: bool = False
+        self,
+        law: TimeLaw,
+        path: CompositePath,
+        *,
+        kinematic_first: bool = False,
+        screen: bool = False,
     ) -> tuple[F64, dict[str, F64]]:
         """(s, each constraint's use as in ``ratios``) at every break and mid-piece of ``law``.
 
@@ -378,7 +445,7 @@ class PathConstraints:
         else:
             t = np.linspace(0.0, law.duration, max(601, math.ceil(law.duration / 2e-4) + 1))
         s, v, a, j = law.evaluate(t)
-        return s, self.ratios(s, v, a, j, path, kinematic_first=kinematic_first)
+        return s, self.ratios(s, v, a, j, path, kinematic_first=kinematic_first, screen=screen)
 
     def with_torque_cap(self) -> PathConstraints:
         """Lower ``v_cap`` to the largest speed with a non-empty s̈ interval (bisection)."""
@@ -698,7 +765,7 @@ def _solve_at(
         law = _box_filtered(tk, s, v, acc, T_j)
         # the dynamic uses are computed only once the kinematic ones hold (NaN until then:
         # the round's corrections then come from the kinematic ones alone)
-        s_chk, ratios = pc0.use_by_constraint(law, path, kinematic_first=True)
+        s_chk, ratios = pc0.use_by_constraint(law, path, kinematic_first=True, screen=True)
         worst_name, worst = max(
             ((k, float(np.nanmax(r, initial=0.0))) for k, r in ratios.items()),
             key=lambda kv: kv[1],

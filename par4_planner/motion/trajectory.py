@@ -103,6 +103,10 @@ class Trajectory:
         """Pose-side samples at times t [s] (clipped to [0, duration])."""
         raise NotImplementedError
 
+    def end_pose(self) -> F64:
+        """The pose (x, y, z, θ) at the end [m, rad]."""
+        return self.cartesian([self.duration]).X[0]
+
     def times(self, period: float) -> F64:
         """Times from 0 to ``duration`` inclusive at ``period`` [s] (the last one at the end)."""
         if not period > 0:
@@ -260,6 +264,12 @@ class PathTrajectory(Trajectory):
         """D(T) [m]: how far the drift (and the end corrections) moves the end point."""
         late = sum((r for r, _ in self.late_corrections), np.zeros(3))
         return 0.5 * (self.v0 + self.v1) * self.duration + self.correction + late
+
+    def end_pose(self) -> F64:
+        """X at the end (x, y, z, θ) [m, rad]: the path's end plus ``drift_displacement``
+        (what ``cartesian([duration])`` gives, up to rounding, in a quarter of its time)."""
+        e = self.path.evaluate(np.array([self.path.length]))
+        return np.r_[e.p[0] + self.drift_displacement, e.theta[0]]
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)

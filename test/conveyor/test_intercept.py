@@ -298,3 +298,43 @@ def test_a_retarget_too_close_to_the_grasp_is_refused(dyn) -> None:
     with pytest.raises(InterceptionError, match="too close") as e:
         cp.retarget(plan, track, belt, plan.t_pick - 0.03)
     assert e.value.code is InterceptCode.LATE
+
+
+def test_the_drifting_estimate_predicts_the_planned_moves_so_the_first_approach_holds(
+    dyn, monkeypatch
+) -> None:
+    """``drifting_estimate`` is within 1 ms of the approach and depart plan_trajectory makes
+    (the rest-to-rest table alone missed by up to 8 ms), so the pick time's first approach
+    plan is kept: each cycle costs two time-optimal solves, not three."""
+    from par4_planner.motion import cycle as cycle_mod
+
+    cfg = CycleConfig(
+        options=MoveOptions(law=Law.TIME_OPTIMAL, rise=0.02, corner=0.025, topp_step=4e-3)
+    )
+    robot = dyn.config.with_payload(0.1)
+    d = Dynamics(robot)
+    cp = CyclePlanner(robot, cfg, d)
+    vel = np.array([V, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        p = np.array([rng.uniform(-0.4, 0.3), rng.uniform(-0.12, 0.12), -0.70])
+        a = cp._move(cp.place, np.r_[p, 0.0], cfg.options, end_velocity=vel)
+        dep = cp._move(np.r_[p, 0.0], cp.place, cfg.options, start_velocity=vel, payload=cp.loaded)
+        assert cp.drifting_estimate(p, vel, arrive=True) == pytest.approx(a.duration, abs=1e-3)
+        assert cp.drifting_estimate(p, vel, arrive=False) == pytest.approx(dep.duration, abs=1e-3)
+    belt = running_belt()
+    solves = []
+    real = cycle_mod.time_optimal_law
+
+    def counted(*args, **kw):
+        solves[-1] += 1
+        return real(*args, **kw)
+
+    monkeypatch.setattr(cycle_mod, "time_optimal_law", counted)
+    for i in range(12):
+        x, y = rng.uniform(-0.72, -0.55), rng.uniform(-0.12, 0.12)
+        track, _ = Tracker(belt).update(det(f"o{i}", 100.25, x, y, belt_pos=0.125))
+        solves.append(0)
+        plan = cp.plan(track, belt, V, 100.3 + rng.uniform(0.0, 0.3))
+        assert plan.iterations == 1
+    assert solves == [2] * 12

@@ -157,3 +157,48 @@ def test_time_optimal_torque_limit_costs_only_what_it_binds(config, dyn) -> None
         assert p <= frac * peak * 1.01  # met (1 % for the rows' interpolation between nodes)
         assert durations[-1] - 1e-4 <= t <= t_free / math.sqrt(frac) * 1.05  # ~ √(1/τ) at most
         durations.append(t)
+
+
+@pytest.mark.parametrize("ds", [2e-3, 4e-3])
+def test_topp_screen_decides_as_the_exact_check(config, dyn, monkeypatch, ds) -> None:
+    """``ratios(screen=True)`` (node rows interpolated, the model only near a limit) misses the
+    exact uses by far less than ``SCREEN_MARGIN``, and the law it accepts is the law the exact
+    check accepts, bit for bit: free, and with a torque limit that binds (exact rows used)."""
+    from par4_planner.motion import topp
+
+    rng = np.random.default_rng(5)
+    place = np.array([0.0, 0.30, -0.65])
+    worst = 0.0
+    for k in range(6):
+        pick = np.array([rng.uniform(-0.4, 0.3), rng.uniform(-0.12, 0.12), -0.70])
+        a, b = (place, pick) if k % 2 else (pick, place)
+        path = cycle_path(a, b, rise=0.02, corner=0.025, theta_end=rng.uniform(-0.5, 0.5))
+        for torque in (None, 60.0):
+            lim = ToppLimits(150.0, 1e5, torque=torque)
+            law = time_optimal_law(path, config, lim, kin=dyn.kin, dyn=dyn, ds=ds)
+            n = max(math.ceil(path.length / ds), 40) + 1
+            pc = topp.PathConstraints.build(
+                path, config, lim, np.linspace(0.0, path.length, n), dyn.kin, dyn
+            )
+            # every node's s̈ interval is non-empty at the speed cap (the centripetal cap
+            # itself included: its discriminant is zero up to rounding)
+            lo, hi = pc.accel_bounds(pc.v_cap)
+            assert np.all(lo <= hi + 1e-9 * pc.a_max)
+            _, exact = pc.use_by_constraint(law, path)
+            _, screened = pc.use_by_constraint(law, path, screen=True)
+            # the interpolation's miss less the dry friction's jump (torque rows only)
+            jump = {"torque": 2 * dyn.params.f_s / pc.rows_lim[0, 0], "joint acceleration": 0.0}
+            for name in ("torque", "joint acceleration"):
+                miss = np.abs(screened[name] - exact[name]).max() - jump[name]
+                worst = max(worst, float(miss))
+                near = exact[name] > 1.0 - topp.SCREEN_MARGIN + 0.1
+                assert np.array_equal(screened[name][near], exact[name][near])
+            if torque is not None:
+                assert exact["torque"].max() > 0.95  # it binds: the exact rows decided
+            with monkeypatch.context() as m:
+                m.setattr(topp, "SCREEN_MAX_STEP", 0.0)  # the exact model everywhere
+                plain = time_optimal_law(path, config, lim, kin=dyn.kin, dyn=dyn, ds=ds)
+            assert np.array_equal(plain.t, law.t)
+            assert np.array_equal(plain.s, law.s)
+    print(f"largest |screened − exact| use beyond the friction jump: {worst:.4f} of the limit")
+    assert worst < topp.SCREEN_MARGIN / 2, worst
