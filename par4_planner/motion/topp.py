@@ -302,14 +302,27 @@ class PathConstraints:
             return out
 
         n = len(capl)
+        # On straight lines (p'' = 0) with no live row the bound does not depend on v: hi's
+        # value, computed once with the same operations (most of a cycle's nodes; a call each
+        # was most of the pass's time)
+        fixed = [
+            (0.0 + math.sqrt(0.0 - al[k] * (0.0 - amax2))) / al[k]
+            if be[k] == 0.0 and ga[k] == 0.0 and k not in rows
+            else None
+            for k in range(n)
+        ]
         v = [0.0] * n
         vk = 0.0
         for k in range(n - 1):
-            a = hi(k, vk)
+            a = fixed[k]
+            if a is None:
+                a = hi(k, vk)
             vn2 = vk * vk + h2[k] * a
             # the predicted speed, never above the cap (beyond it the limits may have no
             # admissible s̈ at all, and their "bound" would stop the motion)
-            a_far = hi(k + 1, min(math.sqrt(vn2), capl[k + 1]) if vn2 > 0.0 else 0.0)
+            a_far = fixed[k + 1]
+            if a_far is None:
+                a_far = hi(k + 1, min(math.sqrt(vn2), capl[k + 1]) if vn2 > 0.0 else 0.0)
             if a_far < a:
                 vn2 = vk * vk + h2[k] * a_far
             vk = math.sqrt(vn2) if vn2 > 0.0 else 0.0
@@ -441,7 +454,12 @@ class PathConstraints:
         Laws without breaks (``t``) are checked every 0.2 ms (at least 600 times).
         """
         if isinstance(law, CubicLaw):
-            t = np.concatenate([law.t, 0.5 * (law.t[1:] + law.t[:-1])]) - law.t[0]
+            # breaks and mid-pieces interleaved: increasing, so the path is evaluated segment
+            # by segment (``CompositePath.evaluate``'s sorted case)
+            t = np.empty(2 * law.t.size - 1)
+            t[0::2] = law.t
+            t[1::2] = 0.5 * (law.t[1:] + law.t[:-1])
+            t -= law.t[0]
         else:
             t = np.linspace(0.0, law.duration, max(601, math.ceil(law.duration / 2e-4) + 1))
         s, v, a, j = law.evaluate(t)
