@@ -20,13 +20,25 @@ Everything is vectorised over samples: arrays (n, 4) in, (n, 4) out.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from par4_driver.model.config import Payload, RobotConfig
 from par4_driver.model.kinematics import Kinematics, _as_batch
 
-__all__ = ["Dynamics"]
+__all__ = ["Dynamics", "PayloadRows"]
+
+
+@dataclass(frozen=True)
+class PayloadRows:
+    """A payload per sample: mass [kg] and yaw inertia [kg·m²], each (n,) (a motion whose
+    pieces carry different payloads, resolved in one ``Dynamics.torques`` call)."""
+
+    mass: NDArray[np.float64]
+    inertia: NDArray[np.float64]
+
 
 F64 = NDArray[np.float64]
 
@@ -50,7 +62,7 @@ class Dynamics:
     # ---- building blocks -----------------------------------------------------------------------
 
     def _weighted_forces(
-        self, X: F64, Xd: F64, Xdd: F64, m_a: float, m_b: float, m_d: float
+        self, X: F64, Xd: F64, Xdd: F64, m_a: float, m_b: float, m_d: float | F64
     ) -> F64:
         """Σ_k m_k T_kᵀ (p̈_k − g⃗) over the half-plates A, B and the payload D, (n, 4) [N, N·m].
 
@@ -145,13 +157,14 @@ class Dynamics:
         q: ArrayLike,
         qd: ArrayLike,
         qdd: ArrayLike,
-        payload: Payload | None = None,
+        payload: Payload | PayloadRows | None = None,
         jacobians: tuple[F64, F64] | None = None,
     ) -> F64:
         """Motor torques τ [N·m] at the arms (3.30)/(3.53) for a motion given on both sides.
 
-        Args: as ``regressor``; payload defaults to the configured one; ``jacobians`` as
-            returned by ``Kinematics.joint_motion`` (saves recomputing them).
+        Args: as ``regressor``; payload defaults to the configured one (``PayloadRows``: one
+            per sample); ``jacobians`` as returned by ``Kinematics.joint_motion`` (saves
+            recomputing them).
 
         Returns:
             τ, shape (n, 4) (or (4,)).

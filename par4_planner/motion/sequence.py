@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 
 from par4_driver.errors import PlanningError
 from par4_driver.model.config import Payload
-from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.dynamics import Dynamics, PayloadRows
 from par4_planner.motion.trajectory import (
     F64,
     CartesianSamples,
@@ -99,8 +99,8 @@ class Sequence(Trajectory):
 
     def sample_at(self, t: F64, *, check_limits: bool = False) -> TrajectorySamples:
         """Resolve at the times ``t`` [s]: each piece's Cartesian samples, then the joints and
-        torques of all pieces that share dynamics and payload in one call (a cycle's four
-        pieces are two groups, empty and loaded: a call costs ~0.5 ms whatever its size)."""
+        torques of all pieces in one call, each sample with its piece's payload (a call costs
+        ~0.5 ms whatever its size; a cycle has four pieces)."""
         tt: F64 = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         parts = [(i, self.pieces[i].cartesian(ti - self.offsets[i])) for i, ti in self._split(tt)]
         cat = np.concatenate
@@ -109,20 +109,22 @@ class Sequence(Trajectory):
         )
         rows = np.cumsum([0] + [c.X.shape[0] for _, c in parts])
         q, qd, qdd, tau = (np.empty_like(X) for _ in range(4))
-        groups: dict[tuple[int, Payload | None], list[int]] = {}
+        groups: dict[int, list[int]] = {}  # pieces by robot model (a cycle: one)
         for j, (i, _) in enumerate(parts):
-            piece = self.pieces[i]
-            groups.setdefault((id(piece.dynamics), piece.payload), []).append(j)
+            groups.setdefault(id(self.pieces[i].dynamics), []).append(j)
         for members in groups.values():
+            dyn = self.pieces[parts[members[0]][0]].dynamics
             idx = np.concatenate([np.arange(rows[j], rows[j + 1]) for j in members])
-            piece = self.pieces[parts[members[0]][0]]
+            pays = [self.pieces[parts[j][0]].payload or dyn.config.payload for j in members]
+            payload: Payload | PayloadRows = pays[0]
+            if any(p != pays[0] for p in pays):
+                sizes = [rows[j + 1] - rows[j] for j in members]
+                payload = PayloadRows(
+                    np.repeat([p.mass for p in pays], sizes),
+                    np.repeat([p.inertia for p in pays], sizes),
+                )
             r = resolve_joints(
-                piece.dynamics,
-                X[idx],
-                Xd[idx],
-                Xdd[idx],
-                payload=piece.payload,
-                check_limits=check_limits,
+                dyn, X[idx], Xd[idx], Xdd[idx], payload=payload, check_limits=check_limits
             )
             for out, val in zip((q, qd, qdd, tau), r, strict=True):
                 out[idx] = val

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from par4_driver.errors import PlanningError
 from par4_driver.model.config import Payload
-from par4_driver.model.dynamics import Dynamics
+from par4_driver.model.dynamics import Dynamics, PayloadRows
 from par4_planner.motion.paths import CompositePath
 from par4_planner.motion.timelaws import TimeLaw
 
@@ -176,7 +176,7 @@ def resolve_joints(
     Xd: F64,
     Xdd: F64,
     *,
-    payload: Payload | None = None,
+    payload: Payload | PayloadRows | None = None,
     check_limits: bool = False,
 ) -> tuple[F64, F64, F64, F64]:
     """Joint q, q̇, q̈ and motor torques τ for Cartesian samples X, Ẋ, Ẍ (n, 4).
@@ -308,9 +308,13 @@ class PathTrajectory(Trajectory):
                     continue
                 t0 = min(max(t0, 0.0), self.duration)
                 Tc = max(T - t0, 1e-12)
-                uc = np.clip((t - t0) / Tc, 0.0, 1.0)[:, None]
-                bc, _, dbc, ddbc = _smoothstep(uc)
-                dddbc = np.where(t[:, None] < t0, 0.0, 60 * (1 - 6 * uc + 6 * uc * uc))
+                if t0 == 0.0:  # over the whole motion: the drift's own blend (same values)
+                    uc, bc, dbc, ddbc = u, b, db, ddb
+                    dddbc = 60 * (1 - 6 * uc + 6 * uc * uc)
+                else:
+                    uc = np.clip((t - t0) / Tc, 0.0, 1.0)[:, None]
+                    bc, _, dbc, ddbc = _smoothstep(uc)
+                    dddbc = np.where(t[:, None] < t0, 0.0, 60 * (1 - 6 * uc + 6 * uc * uc))
                 X[:, :3] += r * bc
                 Xd[:, :3] += r * dbc / Tc
                 Xdd[:, :3] += r * ddbc / Tc**2
