@@ -243,7 +243,9 @@ class CompositePath:
 
     @property
     def end(self) -> F64:
-        return self.evaluate(np.array([self.length])).p[0]
+        """The last point [m]: the last segment's end point as given (no evaluation)."""
+        seg = self.segments[-1]
+        return (seg.end if isinstance(seg, ClothoidCorner) else seg.b).copy()
 
     def evaluate(self, s: ArrayLike) -> PathSample:
         """Evaluate p, its s-derivatives and θ at parameters s (clipped to [0, S])."""

@@ -267,9 +267,8 @@ class PathTrajectory(Trajectory):
 
     def end_pose(self) -> F64:
         """X at the end (x, y, z, θ) [m, rad]: the path's end plus ``drift_displacement``
-        (what ``cartesian([duration])`` gives, up to rounding, in a quarter of its time)."""
-        e = self.path.evaluate(np.array([self.path.length]))
-        return np.r_[e.p[0] + self.drift_displacement, e.theta[0]]
+        (what ``cartesian([duration])`` gives, up to rounding, without evaluating anything)."""
+        return np.r_[self.path.end + self.drift_displacement, self.path.theta_end]
 
     def cartesian(self, t: ArrayLike) -> CartesianSamples:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
