@@ -159,6 +159,9 @@ class CyclePlan:
     outputs: tuple[tuple[float, str, bool], ...]  # (time from start [s], output, value)
     planning_time: float  # [s] wall time of the solve
     iterations: int  # approach plans needed
+    # [s] CPU time of the planning thread for the solve: beside the wall time, it tells the
+    # work from the waits (other threads holding the GIL, other processes on the CPUs)
+    planning_cpu: float = 0.0
 
     @property
     def t_end(self) -> float:
@@ -310,7 +313,7 @@ class CyclePlanner:
         limits (with ``LIMIT_MARGIN``) is planned once more with ``RETRY_SCALE`` × a_max.
         Raises ``InterceptionError`` (LATE, UNREACHABLE, LIMIT) with the reason.
         """
-        t_wall = time.perf_counter()
+        t_wall, t_cpu = time.perf_counter(), time.thread_time()
         try:
             plan = self._plan(track, belt, v, t_ready, self.config.options)
         except InterceptionError as e:
@@ -319,7 +322,11 @@ class CyclePlanner:
             opts = self.config.options
             slower = dataclasses.replace(opts, a_max=opts.a_max * self.RETRY_SCALE)
             plan = self._plan(track, belt, v, t_ready, slower)
-        return dataclasses.replace(plan, planning_time=time.perf_counter() - t_wall)
+        return dataclasses.replace(
+            plan,
+            planning_time=time.perf_counter() - t_wall,
+            planning_cpu=time.thread_time() - t_cpu,
+        )
 
     def _plan(
         self, track: Track, belt: BeltEstimator, v: float, t_ready: float, options: MoveOptions

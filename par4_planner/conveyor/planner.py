@@ -199,6 +199,7 @@ class PickPlanner:
         self.events: list[Event] = []
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
+        self.planning_cpu_times: list[float] = []  # [s] the same plans' thread CPU time
         self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
         #: the driver's schedule is behind the plans (a cycle accepted in time was refused as
         #: starting late, after a host stall slipped the one it follows): no cycle is chained
@@ -512,9 +513,22 @@ class PickPlanner:
             except InterceptionError as err:
                 self.plan_failed(now, track.id, err)
                 continue
-            self.planning_times.append(plan.planning_time)
+            self.record_planning(plan)
             return plan
         return None
+
+    #: planning times kept (the diagnostics use the last 500, the send margin the last 50)
+    PLANNING_HISTORY = 1000
+
+    def record_planning(self, plan: CyclePlan) -> None:
+        """Keep ``plan``'s planning wall and CPU time (the last ``PLANNING_HISTORY``)."""
+        for times, value in (
+            (self.planning_times, plan.planning_time),
+            (self.planning_cpu_times, plan.planning_cpu),
+        ):
+            times.append(value)
+            if len(times) > 2 * self.PLANNING_HISTORY:
+                del times[: -self.PLANNING_HISTORY]
 
     def plan_failed(self, now: float, track_id: str, err: InterceptionError) -> None:
         e = self.entries.get(track_id)

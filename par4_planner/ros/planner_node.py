@@ -349,7 +349,7 @@ class PlannerNode(Node):
                 continue
             self.last_planning_ms = plan.planning_time * 1e3
             with self.lock:
-                self.core.planning_times.append(plan.planning_time)
+                self.core.record_planning(plan)
                 ok = self.core.sent(self.now(), plan)
             if ok:
                 self._send(plan)
@@ -669,6 +669,7 @@ class PlannerNode(Node):
         with self.lock:
             core = self.core
             pt = np.array(core.planning_times[-500:]) * 1e3
+            pc = np.array(core.planning_cpu_times[-500:]) * 1e3
             recent = [t for t in self.picked_times if now - t <= 60.0]
             span = min(60.0, now - self.picked_times[0]) if self.picked_times else 0.0
             values = {
@@ -676,6 +677,8 @@ class PlannerNode(Node):
                 "in_flight": str(len(core.in_flight)),
                 "planning_ms_p50": f"{np.percentile(pt, 50):.2f}" if pt.size else "nan",
                 "planning_ms_p99": f"{np.percentile(pt, 99):.2f}" if pt.size else "nan",
+                "planning_cpu_ms_p50": f"{np.percentile(pc, 50):.2f}" if pc.size else "nan",
+                "planning_cpu_ms_p99": f"{np.percentile(pc, 99):.2f}" if pc.size else "nan",
                 "belt_state_age_ms": f"{core.belt.age(now) * 1e3:.1f}",
                 "picks_per_minute": f"{len(recent) / span * 60:.1f}" if span > 1 else "0",
                 "seen": str(core.ledger.seen),
