@@ -337,6 +337,100 @@ def clairvoyant(
     return 100.0 * picked / n
 
 
+def highest_rate(rows: list[tuple[float, float]], pct: float) -> float:
+    """The highest rate [ppm] of ``rows`` (rate, % picked), increasing, up to which every
+    rate picks at least ``pct`` (nan when the first one already does not)."""
+    best = math.nan
+    for rate, got in rows:
+        if got < pct:
+            break
+        best = rate
+    return best
+
+
+def capacity_study(
+    lis: Listener | None,
+    dyn: Dynamics,
+    bound_rates: list[float],
+    stack_rates: list[float],
+    seconds_bound: float,
+    seconds_stack: float,
+    v: float,
+    strategy: str,
+    fidelity: str,
+) -> None:
+    """Poisson arrivals: the highest rate picked at >= 99.5 % and >= 99 %, by the stack (the
+    world's verdict) beside the clairvoyant bound for the same cycles (``clairvoyant``, on
+    ``seconds_bound`` of arrivals per rate, three seeds pooled), and the ratio of the two
+    (issue 11: >= 90 %). A rate counts when it and every lower rate of the grid reach the
+    percentage; the grid's step is the resolution."""
+    law = Law.TIME_OPTIMAL
+    bound = []
+    for rate in bound_rates:
+        pcts = [clairvoyant(dyn, law, rate, "poisson", seconds_bound / 3, s, v) for s in (1, 2, 3)]
+        bound.append((rate, float(np.mean(pcts))))
+        print(f"   bound {rate:.0f} ppm: {bound[-1][1]:.2f} %", flush=True)
+    stack = []
+    details = {}
+    for rate in stack_rates:
+        if lis is None:
+            break
+        r = run_stack(
+            lis,
+            fidelity,
+            {"strategy": strategy, "law": law.value},
+            {"arrival_rate": rate, "arrival": "poisson", "belt_speed": v},
+            seconds_stack,
+            False,
+        )
+        stack.append((rate, r["placed_pct"]))
+        details[rate] = r
+        print(f"   stack {rate:.0f} ppm: {r['placed_pct']:.2f} % of {r['objects']}", flush=True)
+    rows = []
+    for rate in sorted(set(bound_rates) | set(stack_rates)):
+        b = dict(bound).get(rate)
+        r = details.get(rate)
+        rows.append(
+            [
+                f"{rate:.0f}",
+                f"{b:.2f}" if b is not None else "",
+                f"{r['placed_pct']:.2f}" if r else "",
+                r["objects"] if r else "",
+                f"{r['err_p99']:.2f}" if r else "",
+                f"{r['plan_p50']:.0f}/{r['plan_p99']:.0f}" if r else "",
+                f"{r['cpu_p50']:.1f}/{r['cpu_p99']:.1f}" if r else "",
+            ]
+        )
+    summary = []
+    for pct in (99.5, 99.0):
+        hb, hs = highest_rate(bound, pct), highest_rate(stack, pct)
+        ratio = 100.0 * hs / hb if hb > 0 else math.nan
+        summary.append(f">= {pct} %: stack {hs:.0f} ppm, bound {hb:.0f} ppm ({ratio:.0f} % of it)")
+        rows.append(
+            [f"highest at >= {pct} %", f"{hb:.0f}", f"{hs:.0f}", "", "", "", f"{ratio:.0f} %"]
+        )
+    print("  " + "; ".join(summary))
+    report(
+        "bench_conveyor_capacity",
+        [
+            "Poisson rate [ppm]",
+            "% clairvoyant",
+            f"% placed (world, {strategy}, {fidelity})",
+            "objects",
+            "error p99 [mm]",
+            "planning p50/p99 [ms]",
+            "its CPU p50/p99 [ms]",
+        ],
+        rows,
+        note=(
+            f"{v} m/s; the bound: {seconds_bound:.0f} s of arrivals per rate (3 seeds), the "
+            f"stack: {seconds_stack:.0f} s; a rate counts when it and every lower one reach the "
+            "percentage; target: the stack's highest rate >= 90 % of the bound's; "
+            + "; ".join(summary)
+        ),
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=20.0, help="arrivals per row [s]")
@@ -356,6 +450,14 @@ def main() -> int:
         "--planning", type=int, default=0, metavar="N",
         help="only the planning-time study (N cycles per law, no ROS)",
     )  # fmt: skip
+    ap.add_argument(
+        "--capacity", default="", metavar="RATES",
+        help="only the Poisson capacity study: the stack at these rates [ppm], e.g. 80,90,100 "
+        "(with --seconds per rate and the first of --strategies / --fidelities), beside the "
+        "clairvoyant bound on --bound-rates",
+    )  # fmt: skip
+    ap.add_argument("--bound-rates", default="60,70,80,90,100,110,120,130,140,150")
+    ap.add_argument("--bound-seconds", type=float, default=600.0, help="[s] of arrivals per rate")
     args = ap.parse_args()
     for item in filter(None, args.driver.split(",")):
         key, _, value = item.partition("=")
@@ -363,6 +465,25 @@ def main() -> int:
     dyn = Dynamics(load_robot_config())
     if args.planning:
         planning_study(dyn, args.planning, args.belt_speed)
+        return 0
+    if args.capacity:
+        stack_rates = [float(r) for r in args.capacity.split(",") if r != "none"]
+        lis = Listener() if stack_rates else None
+        try:
+            capacity_study(
+                lis,
+                dyn,
+                [float(r) for r in args.bound_rates.split(",")],
+                stack_rates,
+                args.bound_seconds,
+                args.seconds,
+                args.belt_speed,
+                args.strategies.split(",")[0],
+                args.fidelities.split(",")[0],
+            )
+        finally:
+            if lis is not None:
+                lis.close()
         return 0
     lis = Listener()
     rows = []
