@@ -47,6 +47,7 @@ from par4_msgs.msg import PickEvent, WorldOutcome
 from par4_planner.conveyor.intercept import CycleConfig, InterceptionError
 from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, State, Strategy
 from par4_planner.conveyor.tracking import Detection
+from par4_planner.conveyor.world import Arrival, WorldConfig, arrival_schedule
 from par4_planner.motion.cycle import Law, MoveOptions
 from par4_planner.ros.processes import start_node, stop_node
 from par4_planner.ros.qos import EVENTS_QOS
@@ -296,16 +297,28 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
 
 
 def clairvoyant(
-    dyn: Dynamics, law: Law, rate: float, arrival: str, seconds: float, seed: int, v: float
+    dyn: Dynamics,
+    law: Law,
+    rate: float,
+    arrival: str,
+    seconds: float,
+    seed: int,
+    v: float,
+    schedule: list[tuple[float, float, float]] | None = None,
 ) -> float:
-    """Percentage the planner's scheduler picks when it knows every arrival (no ROS)."""
-    rng = np.random.default_rng(seed)
-    n = max(int(seconds * rate / 60.0), 1)
-    gap = 60.0 / rate
-    if arrival == "poisson":
-        t_arr = np.cumsum(rng.exponential(gap, n)) - gap
-    else:
-        t_arr = np.arange(n) * gap
+    """Percentage the planner's scheduler picks when it knows every arrival (no ROS).
+
+    The arrivals are the world's own draws (``world.arrival_schedule``) with ``seed`` (the
+    stack rows' world has seed 1: the same objects), or ``schedule`` (time [s], lateral [m],
+    yaw [rad]).
+    """
+    if schedule is None:
+        n = max(int(seconds * rate / 60.0), 1)
+        cfg_w = WorldConfig(seed=seed, arrival=Arrival(arrival), arrival_rate=rate)
+        schedule = arrival_schedule(cfg_w, n)
+    n = len(schedule)
+    t_arr = np.array([a[0] for a in schedule])
+    appear = WorldConfig().appear_at  # where the world puts objects on the belt [m]
     cfg = PlannerConfig(
         cycle=CycleConfig(options=MoveOptions(law=law, rise=0.02, corner=0.025, topp_step=4e-3)),
         strategy=Strategy.LOOKAHEAD,
@@ -322,8 +335,8 @@ def clairvoyant(
         for k, ta in enumerate(t_arr):
             if k not in seen and ta <= t:
                 seen.add(k)
-                y, yaw = rng.uniform(-0.12, 0.12), rng.uniform(-math.pi, math.pi)
-                x = -0.85 + v * (t - ta)
+                _, y, yaw = schedule[k]
+                x = appear + v * (t - ta)
                 pp.on_detection(t, Detection(f"o{k}", "box", t, (x, y, -0.70), yaw, v * t))
         for plan in [p for p in sent if p.t_end <= t]:
             sent.remove(plan)
@@ -384,8 +397,25 @@ def capacity_study(
             False,
         )
         stack.append((rate, r["placed_pct"]))
+        # the bound on this run's own arrivals (the world's draws): what the stack missed that
+        # a clairvoyant scheduler with the same cycles would have picked
+        w = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+        w = w["par4_conveyor_sim"]["ros__parameters"]
+        world_cfg = WorldConfig(
+            seed=int(w["seed"]),
+            arrival=Arrival.POISSON,
+            arrival_rate=rate,
+            lateral_spread=float(w["lateral_spread"]),
+            min_gap=float(w["min_gap"]),
+        )
+        same = arrival_schedule(world_cfg, r["objects"])
+        r["bound_same"] = clairvoyant(dyn, law, rate, "poisson", 0.0, 0, v, schedule=same)
         details[rate] = r
-        print(f"   stack {rate:.0f} ppm: {r['placed_pct']:.2f} % of {r['objects']}", flush=True)
+        print(
+            f"   stack {rate:.0f} ppm: {r['placed_pct']:.2f} % of {r['objects']} "
+            f"(bound on the same arrivals {r['bound_same']:.2f} %)",
+            flush=True,
+        )
     rows = []
     for rate in sorted(set(bound_rates) | set(stack_rates)):
         b = dict(bound).get(rate)
@@ -395,6 +425,7 @@ def capacity_study(
                 f"{rate:.0f}",
                 f"{b:.2f}" if b is not None else "",
                 f"{r['placed_pct']:.2f}" if r else "",
+                f"{r['bound_same']:.2f}" if r else "",
                 r["objects"] if r else "",
                 f"{r['err_p99']:.2f}" if r else "",
                 f"{r['plan_p50']:.0f}/{r['plan_p99']:.0f}" if r else "",
@@ -407,7 +438,7 @@ def capacity_study(
         ratio = 100.0 * hs / hb if hb > 0 else math.nan
         summary.append(f">= {pct} %: stack {hs:.0f} ppm, bound {hb:.0f} ppm ({ratio:.0f} % of it)")
         rows.append(
-            [f"highest at >= {pct} %", f"{hb:.0f}", f"{hs:.0f}", "", "", "", f"{ratio:.0f} %"]
+            [f"highest at >= {pct} %", f"{hb:.0f}", f"{hs:.0f}", "", "", "", "", f"{ratio:.0f} %"]
         )
     print("  " + "; ".join(summary))
     report(
@@ -416,6 +447,7 @@ def capacity_study(
             "Poisson rate [ppm]",
             "% clairvoyant",
             f"% placed (world, {strategy}, {fidelity})",
+            "% clairvoyant, same arrivals",
             "objects",
             "error p99 [mm]",
             "planning p50/p99 [ms]",

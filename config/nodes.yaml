@@ -143,6 +143,9 @@ par4_conveyor_sim:                   # the simulated world (conveyor_sim): belt,
     lateral_spread: 0.12             # lateral position uniform in +- this [m]
     arrival: regular                 # regular (first one at start-up) | poisson
     arrival_rate: 120.0              # mean rate [objects per minute]
+    min_gap: 0.06                    # feeder dead time [s]: arrivals at least this far apart
+                                     # (Poisson: min_gap + exponential, same mean rate; 0 = pure
+                                     # Poisson, which now and then puts two objects on one spot)
     max_objects: 0                   # stop after this many arrivals (0 = no limit)
     duration: 0.0                    # no arrival after this long [s] of a running belt (0 = no limit)
     class_name: box                  # class of the objects (yaw uniform in (-180, 180] deg)

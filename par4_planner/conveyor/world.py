@@ -36,6 +36,7 @@ speed history and the measured inputs, not on how finely ``advance`` is called.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -65,6 +66,7 @@ __all__ = [
     "World",
     "WorldConfig",
     "WorldUpdate",
+    "arrival_schedule",
     "wrap_angle",
     "yaw_error",
 ]
@@ -144,6 +146,11 @@ class WorldConfig:
         lateral_spread: objects appear with v uniform in ±this [m].
         arrival: regular or Poisson arrivals.
         arrival_rate: mean arrival rate [objects per minute] of feeder time.
+        min_gap: the feeder's dead time [s of feeder time]: two objects are put on the belt at
+            least this long apart (Poisson: gaps min_gap + an exponential of mean
+            60 / arrival_rate − min_gap, so the mean rate stays arrival_rate). Pure Poisson
+            (0) puts two objects on one spot now and then (at 60 ppm 0.5 % of them within
+            20 mm of another: one object to the camera and the tracker), which no feeder does.
         max_objects: stop after this many arrivals (0 = no limit).
         duration: no arrival after this much feeder time [s] (0 = no limit).
         class_name: the objects' class (the detections' ``class_name``).
@@ -183,6 +190,7 @@ class WorldConfig:
     lateral_spread: float = 0.12
     arrival: Arrival = Arrival.REGULAR
     arrival_rate: float = 120.0
+    min_gap: float = 0.06
     max_objects: int = 0
     duration: float = 0.0
     class_name: str = "box"
@@ -237,6 +245,12 @@ class WorldConfig:
             allowed = ", ".join(a.value for a in Source)
             raise ConfigError(f"source = {self.source!r}: must be one of {allowed}") from err
         _positive("arrival_rate", self.arrival_rate)
+        _positive("min_gap", self.min_gap, allow_zero=True)
+        if self.min_gap >= 60.0 / self.arrival_rate:
+            raise ConfigError(
+                f"min_gap = {self.min_gap} s: must be below the mean gap "
+                f"{60.0 / self.arrival_rate:.4f} s of arrival_rate {self.arrival_rate} /min"
+            )
         if isinstance(self.max_objects, bool) or not isinstance(self.max_objects, int):
             raise ConfigError(f"max_objects = {self.max_objects!r}: must be an integer >= 0")
         if self.max_objects < 0:
@@ -542,9 +556,8 @@ class _Arrivals:
     def _draw(self, at: float | None) -> _Arrival:
         c = self.config
         if at is None:
-            at = (self._next.feeder_time if self.count else 0.0) + self.rng.exponential(
-                self.interval
-            )
+            gap = c.min_gap + self.rng.exponential(self.interval - c.min_gap)
+            at = (self._next.feeder_time if self.count else 0.0) + gap
         lateral = self.rng.uniform(-c.lateral_spread, c.lateral_spread)
         yaw = math.pi - self.rng.uniform(0.0, 2.0 * math.pi)  # (−π, π]
         return _Arrival(float(at), float(lateral), float(yaw))
@@ -566,6 +579,16 @@ class _Arrivals:
             else:
                 self._next = self._draw(None)
         return out
+
+
+def arrival_schedule(config: WorldConfig, count: int) -> list[tuple[float, float, float]]:
+    """The first ``count`` arrivals a ``World`` with ``config`` puts on the belt: (feeder time
+    [s], lateral position [m], yaw [rad]) each, the same draws (for yardsticks that need the
+    same objects as a run, e.g. the conveyor bench's clairvoyant bound)."""
+    arrivals_seed, _ = np.random.SeedSequence(config.seed).spawn(2)
+    capped = dataclasses.replace(config, max_objects=count)
+    draws = _Arrivals(capped, np.random.default_rng(arrivals_seed)).until(math.inf)
+    return [(a.feeder_time, a.lateral, a.yaw) for a in draws]
 
 
 class _State(Enum):

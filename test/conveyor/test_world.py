@@ -22,6 +22,7 @@ from par4_planner.conveyor.world import (
     RequestTracker,
     World,
     WorldConfig,
+    arrival_schedule,
     wrap_angle,
     yaw_error,
 )
@@ -108,12 +109,15 @@ def test_regular_arrivals_appear_evenly_and_pass_at_the_world_end(kin: Kinematic
     assert all(math.isnan(v.interception_error) for v in passed)
 
 
+@pytest.mark.parametrize("min_gap", [0.0, 0.06])
 def test_poisson_arrivals_have_the_rate_and_the_spread_of_a_poisson_process(
-    kin: Kinematics,
+    kin: Kinematics, min_gap: float
 ) -> None:
-    counts, cvs, firsts = [], [], []
+    """Mean rate as configured; gaps exponential (coefficient of variation 1) beyond the
+    feeder's dead time ``min_gap``, never shorter than it (CV (T − min_gap) / T)."""
+    counts, cvs, firsts, shortest = [], [], [], []
     for seed in (1, 2):
-        world = make_world(kin, seed=seed, arrival="poisson", **EXACT)
+        world = make_world(kin, seed=seed, arrival="poisson", min_gap=min_gap, **EXACT)
         _, verdicts = run(world, 300.0, step=0.1)
         counts.append(world.stats.arrived)
         # constant belt speed: the pass instants are the arrival instants shifted by 2.9 s
@@ -121,15 +125,35 @@ def test_poisson_arrivals_have_the_rate_and_the_spread_of_a_poisson_process(
         firsts.append(times[:5])
         gaps = np.diff(times)
         cvs.append(float(np.std(gaps) / np.mean(gaps)))
+        shortest.append(float(gaps.min()))
     for n in counts:  # 600 expected in 300 s; 4 sigma = 98
         assert abs(n - 600) < 98, counts
     assert firsts[0] != firsts[1]  # the seed matters
-    for cv in cvs:  # exponential gaps: coefficient of variation 1 (regular: 0)
-        assert 0.85 < cv < 1.15, cvs
-    again = make_world(kin, seed=1, arrival="poisson", **EXACT)
+    cv = (0.5 - min_gap) / 0.5  # 120 /min: mean gap 0.5 s
+    for got in cvs:  # ~600 gaps: the CV's standard error is ~0.04
+        assert abs(got - cv) < 0.15, (cvs, cv)
+    assert min(shortest) >= min_gap - 1e-9, shortest
+    again = make_world(kin, seed=1, arrival="poisson", min_gap=min_gap, **EXACT)
     _, verdicts = run(again, 300.0, step=0.1)
     assert again.stats.arrived == counts[0]
     assert [v.time for v in verdicts[:5]] == firsts[0]
+
+
+def test_arrival_schedule_is_the_worlds_own_draws(kin: Kinematics) -> None:
+    """``arrival_schedule`` (the conveyor bench's clairvoyant bound plans on it) gives the
+    objects a world with the same configuration puts on the belt: instants, lateral
+    positions and yaws."""
+    world = make_world(kin, seed=3, arrival="poisson", arrival_rate=90.0, **EXACT)
+    sched = arrival_schedule(world.config, 80)  # more than arrive in 25 s
+    _, verdicts = run(world, 25.0, step=0.05)
+    # constant belt speed: each passes (world_end − appear_at) / v = 2.9 s after arriving
+    passed = [v.time for v in verdicts if v.outcome is Outcome.PASSED]
+    assert len(passed) >= 20
+    assert np.allclose(passed, [a[0] + 2.9 for a in sched[: len(passed)]], atol=0.051)
+    on_belt = sorted((float(s.position[1]), s.yaw) for s in world.objects(25.0))
+    due = sorted((lat, yaw) for ft, lat, yaw in sched if 25.0 - 2.9 < ft <= 25.0)
+    assert len(on_belt) == len(due) > 0
+    assert np.allclose(on_belt, due, atol=1e-12)
 
 
 def test_max_objects_and_duration_stop_the_arrivals(kin: Kinematics) -> None:
@@ -541,6 +565,8 @@ def test_the_request_tracker_asks_once_per_tracker_id_after_three_frames(kin: Ki
         ({"belt_direction": (0.0, 0.0, 1.0)}, "must be a non-zero horizontal vector"),
         ({"missed_frame_probability": 1.5}, "missed_frame_probability = 1.5: must be a prob"),
         ({"arrival_rate": 0.0}, "arrival_rate = 0.0: must be a finite number > 0"),
+        ({"min_gap": 0.5}, "min_gap = 0.5 s: must be below the mean gap 0.5000 s"),
+        ({"min_gap": -0.1}, "min_gap = -0.1"),
         ({"grasp_near": 0.001}, "grasp_near = 0.001 m: must be >= grasp_position_tolerance"),
         ({"seed": -1}, "seed = -1: must be an integer >= 0"),
     ],
