@@ -230,6 +230,7 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     belt = BeltEstimator(BeltConfig())
     for k in range(30):
         belt.update(100.0 + 0.01 * k, v * 0.01 * k, v, True)
+    ref_before = reference_workload(dyn)
     rows = []
     cases = (
         (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP),
@@ -291,9 +292,35 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
         note=(
             f"belt {v} m/s; one cycle = approach + dwell + depart + release, pick time solved; "
             "target planning p99 <= 10 ms; the node runs time_optimal at a 4 mm grid; "
-            "curve pre-cap 0.9: the law before (topp.CURVE_PRECAP), beside ours in the same run"
+            "curve pre-cap 0.9: the law before (topp.CURVE_PRECAP), beside ours in the same run; "
+            f"this machine's speed: a reference workload took {ref_before:.2f} ms CPU before "
+            f"the rows and {reference_workload(dyn):.2f} ms after (runs compare in proportion)"
         ),
     )
+
+
+def reference_workload(dyn: Dynamics, repeats: int = 200) -> float:
+    """Median CPU time [ms] of a fixed piece of the planner's own work: IGM, Jacobians and
+    torques of 400 poses (``resolve_joints``). Its drift between runs is the machine's (this
+    VM's speed varies by 30 % and more), not the code's."""
+    from par4_planner.motion.trajectory import resolve_joints
+
+    rng = np.random.default_rng(0)
+    X = np.column_stack(
+        [
+            rng.uniform(-0.2, 0.2, 400),
+            rng.uniform(-0.2, 0.2, 400),
+            np.full(400, -0.7),
+            rng.uniform(-0.3, 0.3, 400),
+        ]
+    )
+    Xd, Xdd = rng.uniform(-1, 1, (400, 4)), rng.uniform(-50, 50, (400, 4))
+    times = []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        resolve_joints(dyn, X, Xd, Xdd)
+        times.append(time.process_time() - c0)
+    return float(np.median(times)) * 1e3
 
 
 def clairvoyant(
