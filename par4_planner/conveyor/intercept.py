@@ -65,6 +65,9 @@ class InterceptionError(Par4Error):
     def __init__(self, code: InterceptCode, message: str) -> None:
         super().__init__(message)
         self.code = code
+        #: [s] wall and thread CPU time spent before the refusal (``CyclePlanner.plan``)
+        self.planning_time = math.nan
+        self.planning_cpu = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -315,13 +318,19 @@ class CyclePlanner:
         """
         t_wall, t_cpu = time.perf_counter(), time.thread_time()
         try:
-            plan = self._plan(track, belt, v, t_ready, self.config.options)
+            try:
+                plan = self._plan(track, belt, v, t_ready, self.config.options)
+            except InterceptionError as e:
+                if e.code is not InterceptCode.LIMIT:
+                    raise
+                opts = self.config.options
+                slower = dataclasses.replace(opts, a_max=opts.a_max * self.RETRY_SCALE)
+                plan = self._plan(track, belt, v, t_ready, slower)
         except InterceptionError as e:
-            if e.code is not InterceptCode.LIMIT:
-                raise
-            opts = self.config.options
-            slower = dataclasses.replace(opts, a_max=opts.a_max * self.RETRY_SCALE)
-            plan = self._plan(track, belt, v, t_ready, slower)
+            # a refusal took time too: the scheduler's planning estimate learns from it
+            e.planning_time = time.perf_counter() - t_wall
+            e.planning_cpu = time.thread_time() - t_cpu
+            raise
         return dataclasses.replace(
             plan,
             planning_time=time.perf_counter() - t_wall,

@@ -356,11 +356,19 @@ class PickPlanner:
 
     # ---- planning ----------------------------------------------------------------------
 
+    #: the planning estimate before five plans are timed [s]. Optimistic on purpose: a plan
+    #: that takes longer is not sent (``sent``) and its object is planned again, where 0.2 s
+    #: put every object at 1.0 m/s out of reach, so that no plan was ever timed and the
+    #: estimate never fell: 0 of 33 picked (bench_conveyor --belt-speed 1.0)
+    FIRST_PLANNING_ESTIMATE = 0.05
+
     def planning_estimate(self) -> float:
-        """How long planning a cycle takes here [s]: the 90th percentile of the last 50 (0.2 s
-        before any)."""
+        """How long planning a cycle takes here [s]: the 90th percentile of the last 50 plans
+        and refusals (``FIRST_PLANNING_ESTIMATE`` before five)."""
         recent = self.planning_times[-50:]
-        return float(np.percentile(recent, 90)) if len(recent) >= 5 else 0.2
+        if len(recent) < 5:
+            return self.FIRST_PLANNING_ESTIMATE
+        return float(np.percentile(recent, 90))
 
     def margin(self) -> float:
         """How long before its start a cycle must be sent [s]: ``send_margin``, or 1.5 × the
@@ -522,15 +530,17 @@ class PickPlanner:
 
     def record_planning(self, plan: CyclePlan) -> None:
         """Keep ``plan``'s planning wall and CPU time (the last ``PLANNING_HISTORY``)."""
-        for times, value in (
-            (self.planning_times, plan.planning_time),
-            (self.planning_cpu_times, plan.planning_cpu),
-        ):
+        self._record_times(plan.planning_time, plan.planning_cpu)
+
+    def _record_times(self, wall: float, cpu: float) -> None:
+        for times, value in ((self.planning_times, wall), (self.planning_cpu_times, cpu)):
             times.append(value)
             if len(times) > 2 * self.PLANNING_HISTORY:
                 del times[: -self.PLANNING_HISTORY]
 
     def plan_failed(self, now: float, track_id: str, err: InterceptionError) -> None:
+        if math.isfinite(err.planning_time):
+            self._record_times(err.planning_time, err.planning_cpu)
         e = self.entries.get(track_id)
         if e is None or e.state is not State.QUEUED:
             return

@@ -200,6 +200,9 @@ def test_an_object_past_the_window_is_late_with_the_reason(dyn) -> None:
     with pytest.raises(InterceptionError, match="pick window") as e:
         cp.plan(track, belt, V, 100.3)
     assert e.value.code is InterceptCode.LATE
+    # timed, as a plan is (the scheduler's planning estimate counts refusals)
+    assert 0.0 < e.value.planning_time < 1.0
+    assert 0.0 <= e.value.planning_cpu < 1.0
 
 
 def test_the_grasp_yaw_takes_the_smallest_plate_turn_modulo_symmetry(dyn) -> None:

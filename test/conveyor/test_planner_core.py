@@ -11,7 +11,7 @@ import pytest
 
 from par4_driver.model.config import load_robot_config
 from par4_driver.model.dynamics import Dynamics
-from par4_planner.conveyor.intercept import CycleConfig
+from par4_planner.conveyor.intercept import CycleConfig, InterceptCode, InterceptionError
 from par4_planner.conveyor.planner import PickPlanner, PlannerConfig, RequestCode, State, Strategy
 from par4_planner.conveyor.tracking import Detection
 from par4_planner.motion.cycle import Law, MoveOptions
@@ -148,6 +148,9 @@ def _one_cycle_sent(dyn, offset: float, frames: int = 4):
     """A planner with one cycle sent for object "a", then ``frames`` fresher detections that
     put it ``offset`` [m] further along the belt than the first ten did."""
     pp = PickPlanner(dyn.config, PlannerConfig(), dyn)
+    # plans timed at 0.2 s: the cycle is sent 0.6 s ahead (first_margin 0.4 + 0.2), leaving
+    # room for a re-target after four more frames
+    pp.planning_times = [0.2] * 5
     t = 0.0
     for k in range(30):
         t = 0.01 * k
@@ -213,10 +216,11 @@ def test_a_prediction_that_hardly_moved_or_moved_too_far_is_not_re_targeted(
     assert pp.retarget_candidate(now) is None, why
 
 
-def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
+def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int, dict[str, float]]:
     """150 ppm at 0.5 m/s; at t = 4 s the belt speeds up by 1.6 % (the camera and the belt
     state report the truth). Every cycle runs as planned (no driver); each picked object's
-    error is |planned grasp point - true object position at the pick time| [m]."""
+    error is |planned grasp point - true object position at the pick time| [m]. Returns the
+    errors, the re-targets and each cycle's start [s]."""
     rng = np.random.default_rng(3)
     # no driver answers here: the margin is send_margin throughout (first_margin 0)
     cfg = PlannerConfig(retarget_max=15e-3 if retarget else 0.0, first_margin=0.0)
@@ -227,7 +231,7 @@ def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
     def travel(t: float) -> float:
         return V * t if t < t_step else V * t_step + v1 * (t - t_step)
 
-    t, dt, sent, err = 0.0, 0.01, [], {}
+    t, dt, sent, err, starts = 0.0, 0.01, [], {}, {}
     while t < 11.0:
         v = V if t < t_step else v1
         pp.on_belt(t, travel(t), v, True)
@@ -238,6 +242,7 @@ def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
         for plan in [p for p in sent if p.t_end <= t]:
             sent.remove(plan)
             final = next(c for c in pp.in_flight if c.track_id == plan.track_id)
+            starts[plan.track_id] = final.t_start
             k = int(plan.track_id[1:])
             true_x = -0.85 + travel(final.t_pick) - travel(arrivals[k][0])
             err[plan.track_id] = float(
@@ -254,15 +259,15 @@ def _belt_step_run(dyn, retarget: bool) -> tuple[dict[str, float], int]:
                 assert pp.retargeted(t, cand[0], new)
                 pp.retarget_answer(new.track_id, taken=True)
         t += dt
-    return err, pp.retargets
+    return err, pp.retargets, starts
 
 
 def test_re_targeting_removes_the_error_of_a_belt_speed_change(dyn) -> None:
     """The same belt step with and without re-targeting: without, the cycles planned on the
     old speed miss their objects by millimetres; with, only those already too close to their
-    start (within send_margin + the blend) keep an error."""
-    off, n_off = _belt_step_run(dyn, retarget=False)
-    on, n_on = _belt_step_run(dyn, retarget=True)
+    start (within send_margin of the step: the running cycle is not re-aimed) keep an error."""
+    off, n_off, _ = _belt_step_run(dyn, retarget=False)
+    on, n_on, starts = _belt_step_run(dyn, retarget=True)
     worst_off = sorted(off.values())[-3:]
     worst_on = sorted(on.values())[-3:]
     print(
@@ -274,7 +279,12 @@ def test_re_targeting_removes_the_error_of_a_belt_speed_change(dyn) -> None:
     assert len(on) >= 12
     assert sum(e > 1e-3 for e in off.values()) >= 2  # the step is worth correcting
     assert worst_off[-1] > 5e-3  # beyond the grasp tolerance
-    assert max(on.values()) < 1e-4
+    # t_step 4 s; a cycle that started less than send_margin after it (and whose approach,
+    # ~0.2 s, had not ended by then) went for its object on the old speed
+    late = {k for k in on if 4.0 - 0.5 < starts[k] < 4.0 + PlannerConfig().send_margin}
+    assert len(late) <= 1
+    assert max(e for k, e in on.items() if k not in late) < 1e-4
+    assert all(on[k] < 5e-3 for k in late)  # and within the grasp tolerance
 
 
 def _two_cycles_sent(dyn):
@@ -344,3 +354,51 @@ def test_the_send_margin_is_first_margin_until_three_answers_are_known(dyn) -> N
     assert pp.margin() == pytest.approx(0.45)
     with pytest.raises(ValueError, match="first_margin"):
         PlannerConfig(first_margin=-1.0)
+
+
+def _fast_belt_first_pick(dyn, monkeypatch, first_estimate: float) -> tuple[PickPlanner, list]:
+    """1.0 m/s: the camera (u −0.80 to −0.55, 30 Hz) sees an object 7 times, fewer than
+    min_frames, so it settles 0.15 s after its last frame, 0.25 s before the pick window.
+    The planner has timed no plan yet. Returns the planner and its events."""
+    monkeypatch.setattr(PickPlanner, "FIRST_PLANNING_ESTIMATE", first_estimate)
+    v = 1.0
+    pp = PickPlanner(dyn.config, PlannerConfig(), dyn)
+    pp.cycles.move_estimate(np.zeros(3))
+    for k in range(30):
+        pp.on_belt(0.01 * k, v * 0.01 * k, v, True)
+    t, sent = 0.3, []
+    while t < 2.0:
+        pp.on_belt(t, v * t, v, True)
+        x = -0.80 + v * (t - 0.3)
+        k = round((t - 0.3) / 0.001)
+        if x <= -0.55 and k % 33 == 0:
+            pp.on_detection(t, Detection("a", "box", t, (x, 0.05, -0.70), 0.2, v * t))
+        plan = pp.plan_next(t, driver_ready=True)
+        if plan is not None and pp.sent(t + plan.planning_time, plan):
+            sent.append(plan)
+        t = round(t + 0.001, 6)
+    return pp, [e for e in pp.take_events() if e.object_id == "a"]
+
+
+def test_the_first_pick_on_a_fast_belt_is_not_lost_to_the_untimed_planning_estimate(
+    dyn, monkeypatch
+) -> None:
+    """Before five plans are timed the scheduler budgets FIRST_PLANNING_ESTIMATE; 0.2 s put
+    every object at 1.0 m/s out of reach, and no plan was ever timed to lower it (the stack
+    picked 0 of 33). A refusal's time counts too."""
+    pp, events = _fast_belt_first_pick(dyn, monkeypatch, PickPlanner.FIRST_PLANNING_ESTIMATE)
+    assert [e.state for e in events][-1] is State.ACCEPTED, [e.reason for e in events]
+    assert len(pp.planning_times) == 1
+    old, events = _fast_belt_first_pick(dyn, monkeypatch, 0.2)
+    missed = [e for e in events if e.state is State.MISSED]
+    assert missed, "0.2 s no longer loses it: the test no longer shows the regression"
+    assert "leaves the pick window" in missed[0].reason
+    assert old.planning_times == []  # lost before any plan: nothing timed to learn from
+    # a refusal's time counts (CyclePlanner.plan times it): the estimate learns from it too
+    track_id = "late"
+    old.on_detection(1.9, Detection(track_id, "box", 1.9, (0.3, 0.0, -0.70), 0.0, 1.9))
+    err = InterceptionError(InterceptCode.LATE, "too late")
+    err.planning_time, err.planning_cpu = 0.03, 0.02
+    old.plan_failed(1.9, track_id, err)
+    assert old.planning_times == [0.03]
+    assert old.planning_cpu_times == [0.02]
