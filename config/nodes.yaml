@@ -80,7 +80,7 @@ par4_planner:
     a_max: 150.0                     # Cartesian acceleration bound incl. centripetal [m/s^2]
     j_max: 100000.0                  # path jerk bound [m/s^3] (time-optimal law)
     topp_step: 0.004                 # time-optimal law's grid step along the path [m]: 2x coarser
-                                     # than plan_cycle's 0.002: planning -25 %, cycles +0.7 %
+                                     # than plan_cycle's 0.002: planning -20 %, cycles +0.3 %
                                      # cycle time (bench_conveyor --planning); limits hold either way
     rise: 0.02                       # h1: vertical straight before each corner [m]
     corner: 0.025                    # h2: clothoid corner size [m]

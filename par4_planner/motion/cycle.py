@@ -88,7 +88,8 @@ class MoveOptions:
         topp_step: time-optimal law: grid step in s [m] (``time_optimal_law``'s ds). A
             coarser grid plans faster and slightly slower motions (the law is checked against
             the limits exactly between the nodes either way): 4e-3 instead of 2e-3 cuts the
-            planning time by a quarter and lengthens a conveyor cycle by ~0.7 %
+            planning time by a fifth (10.7 against 12.8 ms CPU per conveyor cycle, p50) and
+            lengthens the cycle by 0.3 % (419.3 against 418.2 ms)
             (``bench/bench_conveyor.py --planning``).
     """
 
