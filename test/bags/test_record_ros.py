@@ -95,9 +95,13 @@ def test_a_recorded_world_reads_back_whole_with_an_independent_mcap_reader(
         assert summary is not None  # closed: summary and footer written
         decoded = list(reader.iter_decoded_messages())
     frames, truths, outcomes = [], [], []
+    first_seen: dict[str, int] = {}  # object id -> log time of the first frame with it [ns]
     for schema, channel, message, msg in decoded:
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
         last_ns = max(last_ns, message.log_time)
+        if channel.topic == "/vision/objects":
+            for o in msg.objects:
+                first_seen.setdefault(o.id, message.log_time)
         assert schema.name == f"par4_msgs/msg/{type(msg).__name__}"
         # the bytes are the ones rclpy received: rclpy decodes them to the same values
         real = deserialize_message(message.data, TYPES[channel.topic])
@@ -120,8 +124,12 @@ def test_a_recorded_world_reads_back_whole_with_an_independent_mcap_reader(
     # writes until its loop sees the flag, within 50 ms)
     assert abs(t_signal - last_ns) < 0.3e9, (t_signal - last_ns) * 1e-9
     # the truth is latched: every object seen has its truth, even one first seen before the
-    # recorder subscribed (then the history delivers it)
-    seen = {o.id for f in frames for o in f.objects}
+    # recorder subscribed (then the history delivers it). Not one first seen in the last 0.5 s:
+    # its truth (published 0.13 s before its first frame, on another reader) may still have
+    # been on its way when the signal cut the recording (a CI run on a loaded host: the last
+    # object, seen in the last frames, had no truth in the bag)
+    seen = {oid for oid, ns in first_seen.items() if ns < t_signal - 0.5e9}
+    assert len(seen) >= 5
     assert seen <= {t.object_id for t in truths}
     assert len(truths) >= 10
     for t in truths:
