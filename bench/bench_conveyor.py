@@ -412,6 +412,9 @@ def capacity_study(
         print(f"   bound {rate:.0f} ppm: {bound[-1][1]:.2f} %", flush=True)
     stack = []
     details = {}
+    # the world parameters the stack's rows run with (``params``: nodes.yaml + the row's)
+    w = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
+    w = w["par4_conveyor_sim"]["ros__parameters"]
     for rate in stack_rates:
         if lis is None:
             break
@@ -426,8 +429,6 @@ def capacity_study(
         stack.append((rate, r["placed_pct"]))
         # the bound on this run's own arrivals (the world's draws): what the stack missed that
         # a clairvoyant scheduler with the same cycles would have picked
-        w = yaml.safe_load((REPO / "config" / "nodes.yaml").read_text())
-        w = w["par4_conveyor_sim"]["ros__parameters"]
         world_cfg = WorldConfig(
             seed=int(w["seed"]),
             arrival=Arrival.POISSON,

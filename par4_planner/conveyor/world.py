@@ -585,10 +585,15 @@ def arrival_schedule(config: WorldConfig, count: int) -> list[tuple[float, float
     """The first ``count`` arrivals a ``World`` with ``config`` puts on the belt: (feeder time
     [s], lateral position [m], yaw [rad]) each, the same draws (for yardsticks that need the
     same objects as a run, e.g. the conveyor bench's clairvoyant bound)."""
-    arrivals_seed, _ = np.random.SeedSequence(config.seed).spawn(2)
     capped = dataclasses.replace(config, max_objects=count)
-    draws = _Arrivals(capped, np.random.default_rng(arrivals_seed)).until(math.inf)
+    draws = _Arrivals(capped, _world_rngs(config)[0]).until(math.inf)
     return [(a.feeder_time, a.lateral, a.yaw) for a in draws]
+
+
+def _world_rngs(config: WorldConfig) -> tuple[np.random.Generator, np.random.Generator]:
+    """The world's two independent streams from its seed: (arrivals, camera)."""
+    arrivals_seed, camera_seed = np.random.SeedSequence(config.seed).spawn(2)
+    return np.random.default_rng(arrivals_seed), np.random.default_rng(camera_seed)
 
 
 class _State(Enum):
@@ -946,9 +951,8 @@ class World:
             )
         self._truths: list[Truth] = []
         self._ids: set[str] = set()
-        arrivals_seed, camera_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self._arrivals = _Arrivals(config, np.random.default_rng(arrivals_seed))
-        self._camera_rng = np.random.default_rng(camera_seed)
+        arrivals_rng, self._camera_rng = _world_rngs(config)
+        self._arrivals = _Arrivals(config, arrivals_rng)
         self.joints = JointHistory(config.joint_history, config.max_joint_gap)
         self._d = config.direction
         self._n = config.lateral
