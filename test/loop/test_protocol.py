@@ -235,6 +235,9 @@ def test_a_loop_process_runs_a_goal_and_reports_it_with_typed_events() -> None:
         "mock",
         {"fidelity": "ideal"},
         ControllerParams(),
+        # the watchdog is tested on its own (test_driver_ros); here a host stall of 22.9 ms
+        # (this VM's host preempts it) tripped the default 20 ms and aborted the goal
+        max_period=0.2,
         realtime_priority=0,
     )
     client = LoopClient(spec, events.append)
