@@ -976,6 +976,15 @@ class Dual4Kinematics(ClosureMotion):
             pass
         raise KinematicsError(f"{name}: expected shape (4,) (4 numbers), got {a!r}")
 
+    def _seed_theta(self, seed: Any) -> float:
+        """θ of one seed pose (4,), which must be finite in full: only θ is read, but a seed
+        with a non-finite x, y or z is a caller's bug (a corrupt pose), refused as the Par4's
+        and the Héli4's DGM refuse it."""
+        vals = self._floats(seed, "seed")
+        if not all(map(_isfinite, vals)):
+            raise KinematicsError(f"seed {vals}: non-finite value")
+        return vals[3]
+
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
         """DGM for one sample, closed form; the seed gives only θ's turn count.
 
@@ -989,13 +998,7 @@ class Dual4Kinematics(ClosureMotion):
                 range, or no pose in the robot's assembly (says which level and why).
         """
         qs = self._floats(q, "joints")
-        if isinstance(seed, np.ndarray) and seed.shape == (4,):
-            ref = seed.item(3)
-        else:
-            ref = self._floats(seed, "seed")[3]
-        if not _isfinite(ref):
-            raise KinematicsError(f"seed {np.asarray(seed).tolist()}: non-finite θ")
-        x, y, z, t, r = self._dgm_core(qs, ref)
+        x, y, z, t, r = self._dgm_core(qs, self._seed_theta(seed))
         return DgmResult(np.array([x, y, z, t]), 0, r)
 
     def dgm_cold(self, q: ArrayLike) -> DgmResult:
@@ -1084,9 +1087,8 @@ class Dual4Kinematics(ClosureMotion):
 
         Args:
             q: shape (4,) or (n, 4).
-            seed: pose(s), shape (4,) or like q: only its θ is read (it must be finite), for the
-                turn count (the θ nearest the seed's); default: θ around the workspace's θ
-                centre.
+            seed: pose(s), shape (4,) or like q, finite: only its θ is read, for the turn count
+                (the θ nearest the seed's); default: θ around the workspace's θ centre.
 
         Raises:
             KinematicsError: bad shape, non-finite input, joints outside their mechanical range,
@@ -1094,16 +1096,7 @@ class Dual4Kinematics(ClosureMotion):
         """
         if isinstance(q, np.ndarray) and q.shape == (4,):  # one sample: the scalar fast path
             qs = q.tolist() if q.dtype is _F64 else [float(v) for v in q]
-            if seed is None:
-                ref = self._theta_centre
-            else:
-                if not (isinstance(seed, np.ndarray) and seed.shape == (4,)):
-                    seed = np.asarray(seed, dtype=float)
-                    if seed.shape != (4,):
-                        raise KinematicsError(f"seed: expected shape (4,), got {seed.shape}")
-                ref = seed.item(3)
-                if not _isfinite(ref):
-                    raise KinematicsError(f"seed {seed.tolist()}: non-finite θ")
+            ref = self._theta_centre if seed is None else self._seed_theta(seed)
             x, y, z, t, _ = self._dgm_core(qs, ref)
             return np.array([x, y, z, t])
         qb, single = _as_batch(q, "joints")
@@ -1115,9 +1108,7 @@ class Dual4Kinematics(ClosureMotion):
             refs = np.full(n, self._theta_centre)
         else:
             sb, _ = _as_batch(seed, "seed")
-            if not np.all(np.isfinite(sb[:, 3])):
-                k = int(np.argmax(~np.isfinite(sb[:, 3])))
-                raise KinematicsError(f"seed: non-finite θ {sb[k, 3]} at sample {k}")
+            _check_finite(sb, "seed")  # only θ is read, but a corrupt seed is a caller's bug
             if sb.shape[0] not in (1, n):
                 raise KinematicsError(f"seed: shape {sb.shape} for {n} joint vectors")
             refs = np.broadcast_to(sb[:, 3], (n,))

@@ -925,6 +925,9 @@ class Kinematics(ClosureMotion):
         seeds = None
         if seed is not None:
             s, _ = _as_batch(seed, "seed")
+            _check_finite(s, "seed")  # a corrupt seed is a caller's bug, as in ``dgm_one``
+            if s.shape[0] not in (1, n):
+                raise KinematicsError(f"seed: shape {s.shape} for {n} joint vectors")
             seeds = np.broadcast_to(s, (n, 4)).copy()
         lo, hi = self.joint_range
         out = np.any((qb < lo) | (qb > hi), axis=1)

@@ -594,16 +594,28 @@ def test_dgm_rejects_bad_input(kin: Dual4Kinematics) -> None:
         kin.pose_from_joints(np.vstack([q, [0.1, np.inf, 0.1, 0.1]]))
     with pytest.raises(KinematicsError, match="non-finite"):
         kin.dgm_one([0.1, np.nan, 0.1, 0.1], kin.home_pose)
-    with pytest.raises(KinematicsError, match="non-finite θ"):
+    with pytest.raises(KinematicsError, match=r"seed \[0.0, 0.0, 0.0, nan\]: non-finite"):
         kin.pose_from_joints(q, np.array([0.0, 0.0, 0.0, np.nan]))
-    with pytest.raises(KinematicsError, match="non-finite θ"):
+    with pytest.raises(KinematicsError, match=r"seed .*: non-finite"):
         kin.dgm_one(q, [0.0, 0.0, 0.0, np.inf])
-    with pytest.raises(KinematicsError, match=r"non-finite θ nan at sample 1"):
+    with pytest.raises(
+        KinematicsError, match=r"seed: non-finite value nan at sample 1, component 3"
+    ):
         kin.pose_from_joints(np.vstack([q, q]), np.array([[0, 0, 0, 0], [0, 0, 0, np.nan]]))
-    # only the seed's θ is read: the DGM does not iterate from it
+    # only the seed's θ is read (the DGM does not iterate from it), but a corrupt seed is
+    # refused in full, as by the Par4's and the Héli4's DGM: it is a caller's bug
     np.testing.assert_array_equal(
-        kin.pose_from_joints(q, [np.nan, 5.0, -1.0, 0.0]), kin.pose_from_joints(q)
+        kin.pose_from_joints(q, [9.0, 5.0, -1.0, 0.0]), kin.pose_from_joints(q)
     )
+    for bad in ([np.nan, 0.0, 0.0, 0.0], [0.0, np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf, 0.0]):
+        with pytest.raises(KinematicsError, match=r"seed .*: non-finite value"):
+            kin.pose_from_joints(q, np.array(bad))
+        with pytest.raises(KinematicsError, match=r"seed .*: non-finite value"):
+            kin.dgm_one(q, bad)
+    with pytest.raises(
+        KinematicsError, match=r"seed: non-finite value nan at sample 0, component 0"
+    ):
+        kin.pose_from_joints(np.vstack([q, q]), np.array([[np.nan, 0, 0, 0], [0, 0, 0, 0]]))
     with pytest.raises(KinematicsError, match="expected shape"):
         kin.pose_from_joints(np.zeros(3))
     with pytest.raises(KinematicsError, match=r"seed: expected shape \(4,\)"):

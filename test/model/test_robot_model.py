@@ -124,6 +124,36 @@ def test_each_shipped_robot_file_gets_the_models_of_its_type(kind: str) -> None:
 
 
 @pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
+def test_every_type_refuses_a_non_finite_seed_or_joint(kind: str) -> None:
+    """The interface's one contract for bad input, whatever the model uses the seed for (the
+    Par4 iterates from it, the Héli4 ignores it, the Dual4 reads its θ): a NaN or inf in any
+    component is refused with a KinematicsError naming it, never a pose."""
+    from par4_driver.errors import KinematicsError
+
+    kin = robot_kinematics(load_robot_config(default_config_path(ROBOT_FILES[kind])))
+    X = kin.home_pose
+    q = kin.joints_from_pose(X)
+    for k in range(4):
+        for bad in (np.nan, np.inf, -np.inf):
+            seed = X.copy()
+            seed[k] = bad
+            with pytest.raises(KinematicsError, match="non-finite"):
+                kin.dgm_one(q, seed)
+            with pytest.raises(KinematicsError, match="non-finite"):
+                kin.pose_from_joints(q, seed)
+            with pytest.raises(KinematicsError, match="non-finite"):
+                kin.pose_from_joints(np.vstack([q, q]), np.vstack([X, seed]))
+            qb = q.copy()
+            qb[k] = bad
+            with pytest.raises(KinematicsError, match=r"non-finite|outside"):
+                kin.dgm_one(qb, X)
+            with pytest.raises(KinematicsError, match=r"non-finite|outside"):
+                kin.pose_from_joints(qb)
+    # and the good input still gives the pose
+    np.testing.assert_allclose(kin.dgm_one(q, X).pose, X, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
 def test_the_dynamics_of_every_type_balance_power(kind: str) -> None:
     """Without friction, τ·q̇ = dE/dt along a smooth motion (central differences of the energy
     on a 0.1 ms grid): the torques, the Jacobians and the mass offsets agree."""
