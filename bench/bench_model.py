@@ -7,7 +7,10 @@ Rows (each baseline measured in the same run):
   (target: median ≤ 50 µs and ≤ 4 Newton iterations with a tracking seed);
 - inverse dynamics µs per sample (batch of one 1 kHz cycle);
 - peak torque of motor 3 on a 305 mm x move at 15 g with 2 kg, original vs symmetric plate
-  (thesis §3.4.3: −30 %; target ≥ 25 %).
+  (thesis §3.4.3: −30 %; target ≥ 25 %);
+- the Héli4's and the Dual4's closed-form DGM against the Par4's Newton DGM (issue 13: ≥ 5×),
+  and what 5× over the tracking-seeded Newton would take: the Par4's cost per Newton iteration
+  and each closed form's own arithmetic alone, against the budget (the Par4's call / 5).
 """
 
 from __future__ import annotations
@@ -289,6 +292,77 @@ def closed_form_dgm_rows(config, kin: Kinematics) -> list[list[object]]:
                     f"{ratio:.1f}x {'PASS' if ratio >= 5 else 'FAIL'}",
                 ]
             )
+    rows += _tracking_budget_rows(data)
+    return rows
+
+
+def _tracking_budget_rows(data) -> list[list[object]]:
+    """What 5x over the Par4's tracking-seeded Newton would take, measured in the same rounds.
+
+    The budget is the Par4's ``dgm_one`` median / 5. Beside it: the Par4's cost per Newton
+    iteration (per-call medians grouped by iteration count; the slope between the two largest
+    groups), and each closed form's own arithmetic alone (its scalar core on prepared floats:
+    no argument checks, no result object), which no call can go below in this interpreter.
+    Interleaved per round and best of 5 rounds, as the ratio rows (this host's speed drifts by
+    tens of % between rounds).
+    """
+    k4, _X, q4, s4 = data["par4"]
+    cores = {}
+    for name in ("heli4", "dual4"):
+        k, _X, q, _s = data[name]
+        qs = [row.tolist() for row in q[:400]]
+        if name == "heli4":
+            cores[name] = (k._dgm_fast, [(v,) for v in qs])
+        else:
+            cores[name] = (k._dgm_core, [(v, k._theta_centre) for v in qs])
+    groups: dict[int, float] = {}
+    counts: dict[int, int] = {}
+    whole = np.inf
+    core_best = dict.fromkeys(cores, np.inf)
+    for _ in range(5):
+        by_it: dict[int, list[float]] = {}
+        every = []
+        for i in range(400):
+            t0 = time.perf_counter()
+            r = k4.dgm_one(q4[i], s4[i])
+            dt = time.perf_counter() - t0
+            by_it.setdefault(r.iterations, []).append(dt)
+            every.append(dt)
+        whole = min(whole, float(np.median(every)) * 1e6)
+        for it, ts in by_it.items():
+            counts[it] = len(ts)
+            groups[it] = min(groups.get(it, np.inf), float(np.median(ts)) * 1e6)
+        for name, (core, args) in cores.items():
+            ts = []
+            for arg in args:
+                t0 = time.perf_counter()
+                core(*arg)
+                ts.append(time.perf_counter() - t0)
+            core_best[name] = min(core_best[name], float(np.median(ts)) * 1e6)
+    a, b = sorted(sorted(counts, key=counts.__getitem__)[-2:]) if len(counts) >= 2 else (0, 0)
+    per_it = (groups[b] - groups[a]) / (b - a) if b > a else float("nan")
+    budget = whole / 5.0
+    rows: list[list[object]] = [
+        [
+            f"DGM par4 Newton, tracking seed: one iteration [us] ({a} vs {b} iterations)",
+            f"{per_it:.3g}",
+            f"{whole:.3g}",
+            "its whole dgm_one",
+            "",
+            "",
+        ]
+    ]
+    for name, t in core_best.items():
+        rows.append(
+            [
+                f"DGM {name} closed form's arithmetic alone (no checks, no result) [us]",
+                f"{t:.3g}",
+                f"{budget:.3g}",
+                "5x budget (tracking)",
+                "<= budget",
+                "within" if t <= budget else "above: 5x unreachable here",
+            ]
+        )
     return rows
 
 

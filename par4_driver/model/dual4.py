@@ -980,10 +980,13 @@ class Dual4Kinematics(ClosureMotion):
         """θ of one seed pose (4,), which must be finite in full: only θ is read, but a seed
         with a non-finite x, y or z is a caller's bug (a corrupt pose), refused as the Par4's
         and the Héli4's DGM refuse it."""
-        vals = self._floats(seed, "seed")
-        if not all(map(_isfinite, vals)):
-            raise KinematicsError(f"seed {vals}: non-finite value")
-        return vals[3]
+        if type(seed) is np.ndarray and seed.shape == (4,) and seed.dtype is _F64:
+            x, y, z, t = seed.tolist()  # the hot path (the state node's tracking call)
+        else:
+            x, y, z, t = self._floats(seed, "seed")
+        if not (_isfinite(x) and _isfinite(y) and _isfinite(z) and _isfinite(t)):
+            raise KinematicsError(f"seed {[x, y, z, t]}: non-finite value")
+        return t  # type: ignore[no-any-return]
 
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
         """DGM for one sample, closed form; the seed gives only θ's turn count.
