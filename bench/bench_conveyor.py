@@ -216,9 +216,9 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     The same ``n`` random objects (±0.12 m across, random yaw, 0.1 kg payload) planned with each
     law and time-optimal grid step; wall time beside the process's CPU time for the same plans
     (the difference is time this VM's host took the CPU away), and the mean cycle duration the
-    grid step costs. The 4 mm grid also runs with the law's former curve pre-cap (0.9), in the
-    same process: this machine's speed drifts by 30 % between runs, so only rows of one run
-    compare.
+    grid step costs (2, 4 and 8 mm). The 4 mm grid also runs with the law's former curve pre-cap
+    (0.9), in the same process: this machine's speed drifts by 30 % between runs, so only rows
+    of one run compare.
     """
     from par4_planner.conveyor.belt import BeltConfig, BeltEstimator
     from par4_planner.conveyor.intercept import CyclePlanner
@@ -235,6 +235,8 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     cases = (
         (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP),
         (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP),
+        # coarser still: the cost is mostly per numpy call, not per node (no faster, cycles longer)
+        (Law.TIME_OPTIMAL, 8e-3, topp.CURVE_PRECAP),
         (Law.TIME_OPTIMAL, 4e-3, 0.9),  # the curve pre-cap before: two rounds per move here
         (Law.ADAPTIVE, 2e-3, topp.CURVE_PRECAP),
     )
