@@ -235,7 +235,8 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     cases = (
         (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP),
         (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP),
-        # coarser still: the cost is mostly per numpy call, not per node (no faster, cycles longer)
+        # coarser still: beyond topp.SCREEN_MAX_STEP (4 mm) the limit check runs the dynamic
+        # model at every sample instead of screening, and the cycles are longer
         (Law.TIME_OPTIMAL, 8e-3, topp.CURVE_PRECAP),
         (Law.TIME_OPTIMAL, 4e-3, 0.9),  # the curve pre-cap before: two rounds per move here
         (Law.ADAPTIVE, 2e-3, topp.CURVE_PRECAP),
