@@ -200,6 +200,9 @@ def run_stack(
         "plan_p99": float(diag.get("planning_ms_p99", "nan")),
         "cpu_p50": float(diag.get("planning_cpu_ms_p50", "nan")),
         "cpu_p99": float(diag.get("planning_cpu_ms_p99", "nan")),
+        "approach_plans": (
+            f"{diag.get('approach_plans_mean', '?')}/{diag.get('approach_plans_max', '?')}"
+        ),
         "late_starts": int(diag.get("late_starts", "0")),
         "ledger_balanced": diag.get("balanced", "?"),
         # the driver's goal intake (request -> hand-over to its loop) and the CPU time of its
@@ -580,6 +583,7 @@ def main() -> int:
                                 f"{r['err_p50']:.2f}/{r['err_p99']:.2f}/{r['err_max']:.2f}",
                                 f"{r['plan_p50']:.0f}/{r['plan_p99']:.0f}",
                                 f"{r['cpu_p50']:.1f}/{r['cpu_p99']:.1f}",
+                                r["approach_plans"],
                                 r["late_starts"],
                                 r["intake"],
                                 r["check_cpu"],
@@ -606,6 +610,7 @@ def main() -> int:
             "true error p50/p99/max [mm]",
             "planning p50/p99 [ms]",
             "its CPU p50/p99 [ms]",
+            "approach plans mean/max",
             "late starts",
             "driver intake p50/p90/max [ms]",
             "its check CPU [ms]",

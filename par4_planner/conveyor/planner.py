@@ -200,6 +200,9 @@ class PickPlanner:
         self.recovering = False  # the robot must go back to the place station first
         self.planning_times: list[float] = []
         self.planning_cpu_times: list[float] = []  # [s] the same plans' thread CPU time
+        #: approach plans each cycle took (``CyclePlan.iterations``: 1 when the first duration
+        #: estimate meets the object; more is planning time spent on re-plans)
+        self.approach_plans: list[int] = []
         self.answer_times: list[float] = []  # driver: goal sent -> answered [s]
         #: the driver's schedule is behind the plans (a cycle accepted in time was refused as
         #: starting late, after a host stall slipped the one it follows): no cycle is chained
@@ -529,8 +532,12 @@ class PickPlanner:
     PLANNING_HISTORY = 1000
 
     def record_planning(self, plan: CyclePlan) -> None:
-        """Keep ``plan``'s planning wall and CPU time (the last ``PLANNING_HISTORY``)."""
+        """Keep ``plan``'s planning wall and CPU time and its approach plans (the last
+        ``PLANNING_HISTORY``)."""
         self._record_times(plan.planning_time, plan.planning_cpu)
+        self.approach_plans.append(plan.iterations)
+        if len(self.approach_plans) > 2 * self.PLANNING_HISTORY:
+            del self.approach_plans[: -self.PLANNING_HISTORY]
 
     def _record_times(self, wall: float, cpu: float) -> None:
         for times, value in ((self.planning_times, wall), (self.planning_cpu_times, cpu)):

@@ -670,6 +670,7 @@ class PlannerNode(Node):
             core = self.core
             pt = np.array(core.planning_times[-500:]) * 1e3
             pc = np.array(core.planning_cpu_times[-500:]) * 1e3
+            ap = core.approach_plans[-500:]
             recent = [t for t in self.picked_times if now - t <= 60.0]
             span = min(60.0, now - self.picked_times[0]) if self.picked_times else 0.0
             values = {
@@ -679,6 +680,8 @@ class PlannerNode(Node):
                 "planning_ms_p99": f"{np.percentile(pt, 99):.2f}" if pt.size else "nan",
                 "planning_cpu_ms_p50": f"{np.percentile(pc, 50):.2f}" if pc.size else "nan",
                 "planning_cpu_ms_p99": f"{np.percentile(pc, 99):.2f}" if pc.size else "nan",
+                "approach_plans_mean": f"{sum(ap) / len(ap):.2f}" if ap else "nan",
+                "approach_plans_max": str(max(ap)) if ap else "0",
                 "belt_state_age_ms": f"{core.belt.age(now) * 1e3:.1f}",
                 "picks_per_minute": f"{len(recent) / span * 60:.1f}" if span > 1 else "0",
                 "seen": str(core.ledger.seen),

@@ -389,6 +389,9 @@ def test_the_first_pick_on_a_fast_belt_is_not_lost_to_the_untimed_planning_estim
     pp, events = _fast_belt_first_pick(dyn, monkeypatch, PickPlanner.FIRST_PLANNING_ESTIMATE)
     assert [e.state for e in events][-1] is State.ACCEPTED, [e.reason for e in events]
     assert len(pp.planning_times) == 1
+    # the plan's approach plans are kept beside its time (diagnostics approach_plans_*)
+    assert len(pp.approach_plans) == 1
+    assert 1 <= pp.approach_plans[0] <= pp.cycles.MAX_ITERATIONS
     old, events = _fast_belt_first_pick(dyn, monkeypatch, 0.2)
     missed = [e for e in events if e.state is State.MISSED]
     assert missed, "0.2 s no longer loses it: the test no longer shows the regression"
@@ -402,3 +405,4 @@ def test_the_first_pick_on_a_fast_belt_is_not_lost_to_the_untimed_planning_estim
     old.plan_failed(1.9, track_id, err)
     assert old.planning_times == [0.03]
     assert old.planning_cpu_times == [0.02]
+    assert old.approach_plans == []  # a refusal sent no cycle
