@@ -236,19 +236,22 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
     ref_before = reference_workload(dyn)
     rows = []
     cases = (
-        (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP),
-        (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP),
+        (Law.TIME_OPTIMAL, 2e-3, topp.CURVE_PRECAP, 1e-3),
+        (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP, 1e-3),
         # coarser still: beyond topp.SCREEN_MAX_STEP (4 mm) the limit check runs the dynamic
         # model at every sample instead of screening, and the cycles are longer
-        (Law.TIME_OPTIMAL, 8e-3, topp.CURVE_PRECAP),
-        (Law.TIME_OPTIMAL, 4e-3, 0.9),  # the curve pre-cap before: two rounds per move here
-        (Law.ADAPTIVE, 2e-3, topp.CURVE_PRECAP),
+        (Law.TIME_OPTIMAL, 8e-3, topp.CURVE_PRECAP, 1e-3),
+        # half the samples sent to the driver (it interpolates quintic Hermite): what the
+        # sampling's cost owes to the number of samples
+        (Law.TIME_OPTIMAL, 4e-3, topp.CURVE_PRECAP, 2e-3),
+        (Law.TIME_OPTIMAL, 4e-3, 0.9, 1e-3),  # the curve pre-cap before: two rounds per move
+        (Law.ADAPTIVE, 2e-3, topp.CURVE_PRECAP, 1e-3),
     )
     ours = topp.CURVE_PRECAP
-    for law, step, precap in cases:
+    for law, step, precap, period in cases:
         topp.CURVE_PRECAP = precap  # restored after the row (a module constant)
         opts = MoveOptions(law=law, rise=0.02, corner=0.025, topp_step=step)
-        cp = CyclePlanner(robot, CycleConfig(options=opts), dyn)
+        cp = CyclePlanner(robot, CycleConfig(options=opts, period=period), dyn)
         cp.move_estimate(np.zeros(3))  # the duration table is built once, at start-up
         rng = np.random.default_rng(seed)
         wall, cpu, dur, refused = [], [], [], 0
@@ -274,6 +277,7 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
                 law.value,
                 f"{step * 1e3:.0f}",
                 f"{precap:g}" if law is Law.TIME_OPTIMAL else "-",
+                f"{period * 1e3:g}",
                 len(w),
                 f"{np.percentile(w, 50):.1f}/{np.percentile(w, 99):.1f}/{w.max():.1f}",
                 f"{np.percentile(c, 50):.1f}/{np.percentile(c, 99):.1f}",
@@ -288,6 +292,7 @@ def planning_study(dyn: Dynamics, n: int, v: float, seed: int = 1) -> None:
             "law",
             "grid step [mm]",
             "curve pre-cap",
+            "sample period [ms]",
             "cycles",
             "wall p50/p99/max [ms]",
             "CPU p50/p99 [ms]",
