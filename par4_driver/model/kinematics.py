@@ -388,13 +388,26 @@ class Kinematics(ClosureMotion):
             # motor plane (I = 2Lz < 0), so no division by zero inside the workspace.
             q = 2.0 * np.arctan((K + J) / (np.sqrt(disc) - I))
             norm_disc = disc / rho2
-        reachable = (disc >= 0.0) & np.isfinite(q)
+        # Beyond ``theta_range`` (the workspace's θ ± theta_margin) the chains still close,
+        # but the DGM cannot tell that pose from the closure's other solutions (``dgm_one``):
+        # joints commanded there would be reported as another pose (θ = 3 rad at the centre
+        # came back 8 cm lower at θ = 0.15). The robot's Π joint is not driven there.
+        th = Xb[:, 3:4]
+        travel = (th >= self.theta_range[0]) & (th <= self.theta_range[1])
+        reachable = (disc >= 0.0) & np.isfinite(q) & travel
         q[~reachable] = np.nan
         within = reachable & (q >= self.q_min) & (q <= self.q_max)
         return IgmReport(q=q, reachable=reachable, within_limits=within, discriminant=norm_disc)
 
     def _unreachable(self, X: F64, chain: int) -> str:
         """Why pose X (4,) has no closure for chain ``chain`` (0-based): ``joints_from_pose``."""
+        lo, hi = self.theta_range
+        if not lo <= X[3] <= hi:
+            return (
+                f"θ = {X[3]:.4f} rad is outside the plate's range [{lo:.3f}, {hi:.3f}] rad "
+                "(workspace θ ± theta_margin: beyond it the DGM cannot tell the pose from the "
+                "closure's other solutions)"
+            )
         return f"chain {chain + 1} cannot close (forearm l = {self.l} m too short for that point)"
 
     # ---- velocity model ------------------------------------------------------------------------
@@ -529,7 +542,9 @@ class Kinematics(ClosureMotion):
         P = np.ascontiguousarray(Xb.T)  # (4, n): rows x, y, z, θ
         V = np.ascontiguousarray(Xdb.T)
         Acc = np.ascontiguousarray(Xddb.T)
-        if not np.isfinite(P.sum()):  # a NaN or inf pose (or, harmlessly, an overflowing sum)
+        th_lo, th_hi = self.theta_range
+        if not np.isfinite(P.sum()) or not th_lo <= P[3].min() <= P[3].max() <= th_hi:
+            # a NaN or inf pose (or, harmlessly, an overflowing sum), or θ out of range
             self.joints_from_pose(Xb, check_limits=check_limits)  # raises the usual error
         x, y, z = P[0:1], P[1:2], P[2:3]
         s, c = np.sin(P[3:4]), np.cos(P[3:4])

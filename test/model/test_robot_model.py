@@ -154,6 +154,36 @@ def test_every_type_refuses_a_non_finite_seed_or_joint(kind: str) -> None:
 
 
 @pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
+def test_the_igm_refuses_a_plate_angle_its_dgm_cannot_report(kind: str) -> None:
+    """The IGM gives joints only for poses the DGM gives back: beyond ``theta_range`` the Par4's
+    chains still close, but its DGM returned another pose for those joints (θ = 3 rad at the
+    centre came back 8 cm lower at θ = 0.15, found by a hostile-input campaign); the Héli4's
+    nut would leave its travel; the Dual4 turns without limit."""
+    from par4_driver.errors import KinematicsError
+
+    kin = robot_kinematics(load_robot_config(default_config_path(ROBOT_FILES[kind])))
+    lo, hi = kin.theta_range
+    X = kin.home_pose.copy()
+    if not np.isfinite(hi):
+        X[3] = 20.0
+        np.testing.assert_allclose(kin.pose_from_joints(kin.joints_from_pose(X), X), X, atol=1e-9)
+        return
+    for th in (hi - 1e-3, lo + 1e-3):  # inside: the round trip holds
+        X[3] = th
+        np.testing.assert_allclose(kin.pose_from_joints(kin.joints_from_pose(X)), X, atol=1e-9)
+    for th in (hi + 1e-3, lo - 1e-3, hi + 0.3, lo - 2.0, 20.0):
+        X[3] = th
+        with pytest.raises(KinematicsError, match=r"θ = .* outside|beyond"):
+            kin.joints_from_pose(X)
+        with pytest.raises(KinematicsError, match="sample 1"):
+            kin.joints_from_pose(np.vstack([kin.home_pose, X]))
+        assert not kin.igm_report(X).reachable.any()
+        if kind == "par4":  # the planner's fused IGM and joint motion refuses it too
+            with pytest.raises(KinematicsError, match="outside"):
+                kin.resolve_motion(X[None], np.zeros((1, 4)), np.zeros((1, 4)))
+
+
+@pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
 def test_the_dynamics_of_every_type_balance_power(kind: str) -> None:
     """Without friction, τ·q̇ = dE/dt along a smooth motion (central differences of the energy
     on a 0.1 ms grid): the torques, the Jacobians and the mass offsets agree."""
