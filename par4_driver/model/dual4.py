@@ -118,11 +118,13 @@ from par4_driver.model.config import (
     Workspace,
 )
 from par4_driver.model.kinematics import (
+    _F64,
     ClosureMotion,
     DgmResult,
     IgmReport,
     _as_batch,
     _check_finite,
+    _four,
 )
 from par4_driver.model.singularity import SingularityMargins
 
@@ -136,7 +138,6 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
-_F64 = np.dtype(np.float64)
 Quad = tuple[float, float, float, float]
 
 TWO_PI = 2.0 * math.pi
@@ -963,30 +964,11 @@ class Dual4Kinematics(ClosureMotion):
                     "encoder fault, a wrapped or unreferenced encoder, or wrong offsets?"
                 )
 
-    @staticmethod
-    def _floats(a: Any, name: str) -> list[float]:
-        """4 floats from a sequence or an array of shape (4,)."""
-        if isinstance(a, np.ndarray) and a.shape == (4,) and a.dtype is _F64:
-            return a.tolist()  # type: ignore[no-any-return]  # the hot path: 4 Python floats
-        try:
-            vals = a.tolist() if isinstance(a, np.ndarray) else list(a)
-            if len(vals) == 4:
-                return [float(v) for v in vals]
-        except (TypeError, ValueError):
-            pass
-        raise KinematicsError(f"{name}: expected shape (4,) (4 numbers), got {a!r}")
-
     def _seed_theta(self, seed: Any) -> float:
         """θ of one seed pose (4,), which must be finite in full: only θ is read, but a seed
         with a non-finite x, y or z is a caller's bug (a corrupt pose), refused as the Par4's
         and the Héli4's DGM refuse it."""
-        if type(seed) is np.ndarray and seed.shape == (4,) and seed.dtype is _F64:
-            x, y, z, t = seed.tolist()  # the hot path (the state node's tracking call)
-        else:
-            x, y, z, t = self._floats(seed, "seed")
-        if not (_isfinite(x) and _isfinite(y) and _isfinite(z) and _isfinite(t)):
-            raise KinematicsError(f"seed {[x, y, z, t]}: non-finite value")
-        return t  # type: ignore[no-any-return]
+        return _four(seed, "seed")[3]
 
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
         """DGM for one sample, closed form; the seed gives only θ's turn count.
@@ -1000,14 +982,14 @@ class Dual4Kinematics(ClosureMotion):
             KinematicsError: wrong length, non-finite values, joints outside their mechanical
                 range, or no pose in the robot's assembly (says which level and why).
         """
-        qs = self._floats(q, "joints")
+        qs = _four(q, "joints")
         x, y, z, t, r = self._dgm_core(qs, self._seed_theta(seed))
         return DgmResult(np.array([x, y, z, t]), 0, r)
 
     def dgm_cold(self, q: ArrayLike) -> DgmResult:
         """DGM for one sample without a seed: θ in (θ_c − π, θ_c + π] around the workspace's θ
         centre θ_c (the turn count is unknown: a restart, a jump or a reset)."""
-        x, y, z, t, r = self._dgm_core(self._floats(q, "joints"), self._theta_centre)
+        x, y, z, t, r = self._dgm_core(_four(q, "joints"), self._theta_centre)
         return DgmResult(np.array([x, y, z, t]), 0, r)
 
     def _dgm_vec(self, qb: F64, ref: F64) -> tuple[F64, NDArray[np.int_], F64]:
@@ -1097,8 +1079,8 @@ class Dual4Kinematics(ClosureMotion):
             KinematicsError: bad shape, non-finite input, joints outside their mechanical range,
                 or no pose in the robot's assembly (names the sample and why).
         """
-        if isinstance(q, np.ndarray) and q.shape == (4,):  # one sample: the scalar fast path
-            qs = q.tolist() if q.dtype is _F64 else [float(v) for v in q]
+        if type(q) is np.ndarray and q.shape == (4,) and q.dtype is _F64:  # the scalar fast path
+            qs = q.tolist()
             ref = self._theta_centre if seed is None else self._seed_theta(seed)
             x, y, z, t, _ = self._dgm_core(qs, ref)
             return np.array([x, y, z, t])

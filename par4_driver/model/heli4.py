@@ -108,6 +108,7 @@ from numpy.typing import ArrayLike, NDArray
 from par4_driver.errors import ConfigError, KinematicsError
 from par4_driver.model.config import PlateVariant, RobotConfig, Workspace
 from par4_driver.model.kinematics import (
+    _F64,
     JOINT_MARGIN,
     THETA_MARGIN,
     ClosureMotion,
@@ -115,6 +116,7 @@ from par4_driver.model.kinematics import (
     IgmReport,
     _as_batch,
     _check_finite,
+    _four,
 )
 from par4_driver.model.singularity import SingularityMargins
 from par4_driver.model.workspace import WorkspaceMap, nominal_workspace_samples
@@ -792,7 +794,7 @@ class Heli4Kinematics(ClosureMotion):
             KinematicsError: bad shape, non-finite input, or no solution in the robot's assembly
                 (names the sample and why).
         """
-        if seed is None and type(q) is np.ndarray and q.shape == (4,):  # one sample, fast
+        if seed is None and type(q) is np.ndarray and q.shape == (4,) and q.dtype is _F64:
             qs = q.tolist()
             fast = self._dgm_fast(qs)
             if type(fast) is tuple:
@@ -801,7 +803,8 @@ class Heli4Kinematics(ClosureMotion):
         qb, single = _as_batch(q, "joints")
         _check_finite(qb, "joints")
         if seed is not None:
-            s = np.asarray(seed, dtype=float)
+            sb, one = _as_batch(seed, "seed")
+            s = sb[0] if one else sb
             if s.shape not in ((4,), qb.shape) or (single and s.shape != (4,)):
                 raise KinematicsError(f"seed: expected shape (4,) or {qb.shape}, got {s.shape}")
             _check_finite(s.reshape(-1, 4), "seed")
@@ -1323,16 +1326,6 @@ def _make_dgm_fast(
         return (x, y, z, t, it, F1, F2, F3, F4)
 
     return dgm_fast
-
-
-def _four(v: ArrayLike, name: str) -> list[float]:
-    """v as a list of 4 finite floats (one sample, no numpy overhead), else KinematicsError."""
-    vals = v.tolist() if type(v) is np.ndarray else np.asarray(v, dtype=float).tolist()
-    if type(vals) is not list or len(vals) != 4:
-        raise KinematicsError(f"{name}: expected 4 values, got {vals!r}")
-    if not all(map(math.isfinite, vals)):
-        raise KinematicsError(f"{name} {vals}: non-finite value")
-    return vals
 
 
 # ---- workspace -------------------------------------------------------------------------------

@@ -94,14 +94,52 @@ class ChainMotion:
     cos_q: F64
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _as_batch(a: ArrayLike, name: str, width: int = 4) -> tuple[F64, bool]:
-    """Return ``a`` as float array (n, width) and whether the input was a single sample."""
-    arr = np.asarray(a, dtype=float)
+    """Return ``a`` as float array (n, width) and whether the input was a single sample.
+
+    Raises KinematicsError for anything but real numbers (strings, None, ragged lists, and
+    complex values, which numpy would otherwise cut to their real part) and for other shapes.
+    """
+    if type(a) is np.ndarray and a.dtype is _F64:
+        arr = a  # the hot path: already floats
+    else:
+        try:
+            raw = np.asarray(a)
+            if raw.dtype.kind not in "biuf":  # complex, strings, objects
+                raise TypeError(f"dtype {raw.dtype} is not real numbers")
+            arr = raw.astype(float, copy=False)
+        except (TypeError, ValueError) as err:
+            raise KinematicsError(f"{name}: expected real numbers, got {a!r:.100}: {err}") from err
     if arr.ndim == 1 and arr.shape[0] == width:
         return arr[None, :], True
     if arr.ndim == 2 and arr.shape[1] == width:
         return arr, False
     raise KinematicsError(f"{name}: expected shape ({width},) or (n, {width}), got {arr.shape}")
+
+
+def _four(v: ArrayLike, name: str) -> list[float]:
+    """One sample as a list of 4 finite floats (the single-sample DGMs' input: no numpy
+    per-call overhead on the hot path, an ndarray (4,) of floats), else KinematicsError:
+    another shape, strings, None, complex values (numpy would cut them to their real part),
+    NaN or inf."""
+    if type(v) is np.ndarray and v.dtype is _F64 and v.shape == (4,):
+        vals: list[float] = v.tolist()
+    else:
+        try:
+            raw = np.asarray(v)
+            ok = raw.dtype.kind in "biuf" and raw.shape == (4,)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise KinematicsError(f"{name}: expected 4 values (real numbers), got {v!r:.100}")
+        vals = raw.astype(float).tolist()
+    a, b, c, d = vals
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)):
+        raise KinematicsError(f"{name} {vals}: non-finite value")
+    return vals
 
 
 def _check_finite(arr: F64, name: str) -> None:
@@ -675,10 +713,10 @@ class Kinematics(ClosureMotion):
         if single:
             if seed is None:
                 return self.dgm_cold(qb[0]).pose
-            s = np.asarray(seed, dtype=float)
-            if s.shape != (4,):
-                raise KinematicsError(f"seed: expected shape (4,), got {s.shape}")
-            return self.dgm_one(qb[0], s).pose
+            sb, one = _as_batch(seed, "seed")
+            if not one:
+                raise KinematicsError(f"seed: expected shape (4,), got {sb.shape}")
+            return self.dgm_one(qb[0], sb[0]).pose
         return self._dgm_batch(qb, seed)
 
     def dgm_one(self, q: ArrayLike, seed: ArrayLike) -> DgmResult:
@@ -707,12 +745,8 @@ class Kinematics(ClosureMotion):
         Raises:
             KinematicsError: wrong length, non-finite values, or no solution in the assembly.
         """
-        qs = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
-        sd = seed.tolist() if isinstance(seed, np.ndarray) else [float(v) for v in seed]
-        if len(qs) != 4 or len(sd) != 4:
-            raise KinematicsError(f"joints {list(q)} / seed {list(seed)}: need 4 values each")
-        if not all(map(math.isfinite, qs + sd)):
-            raise KinematicsError(f"joints {qs} / seed {sd}: non-finite value")
+        qs = _four(q, "joints")
+        sd = _four(seed, "seed")
         self._check_joint_range(qs)
         sd[3] = self._wrap(sd[3])
         res = self._newton_one(qs, sd)

@@ -618,9 +618,9 @@ def test_dgm_rejects_bad_input(kin: Dual4Kinematics) -> None:
         kin.pose_from_joints(np.vstack([q, q]), np.array([[np.nan, 0, 0, 0], [0, 0, 0, 0]]))
     with pytest.raises(KinematicsError, match="expected shape"):
         kin.pose_from_joints(np.zeros(3))
-    with pytest.raises(KinematicsError, match=r"seed: expected shape \(4,\)"):
+    with pytest.raises(KinematicsError, match=r"seed: expected 4 values"):
         kin.pose_from_joints(q, np.zeros(3))
-    with pytest.raises(KinematicsError, match=r"expected shape \(4,\)"):
+    with pytest.raises(KinematicsError, match=r"joints: expected 4 values"):
         kin.dgm_one(np.zeros(5), kin.home_pose)
     for bad in (q + np.r_[TWO_PI, 0, 0, 0], np.r_[1e6, q[1:]], q - TWO_PI):
         with pytest.raises(KinematicsError, match="outside its mechanical range"):

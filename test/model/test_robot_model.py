@@ -184,6 +184,48 @@ def test_the_igm_refuses_a_plate_angle_its_dgm_cannot_report(kind: str) -> None:
 
 
 @pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
+def test_every_type_refuses_what_is_not_real_numbers_of_the_right_shape(kind: str) -> None:
+    """Strings, None, ragged lists, complex values (numpy would keep their real part, with a
+    warning) and wrong shapes: a KinematicsError from every entry point, never a bare numpy
+    ValueError or TypeError and never a result (a hostile-input campaign found all three)."""
+    import warnings
+
+    from par4_driver.errors import KinematicsError
+
+    kin = robot_kinematics(load_robot_config(default_config_path(ROBOT_FILES[kind])))
+    X = kin.home_pose
+    q = kin.joints_from_pose(X)
+    bad_values = [
+        ["a", "b", "c", "d"],
+        [0.1, None, 0.1, 0.1],
+        [[0.1, 0.2], [0.3]],
+        {"q": 1},
+        q + 0.5j,
+        list(q + 0.5j),
+        q.reshape(4, 1),
+        np.float64(0.1),
+        "abcd",
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a ComplexWarning would mean a value was cut
+        for bad in bad_values:
+            for call in (
+                lambda b: kin.joints_from_pose(b),
+                lambda b: kin.pose_from_joints(b),
+                lambda b: kin.pose_from_joints(q, seed=b),
+                lambda b: kin.pose_from_joints(np.vstack([q, q]), seed=b),
+                lambda b: kin.dgm_one(b, X),
+                lambda b: kin.dgm_one(q, b),
+            ):
+                with pytest.raises(KinematicsError):
+                    call(bad)
+        with pytest.raises(KinematicsError):
+            kin.dgm_one(q, None)
+    # ints are real numbers: accepted as such
+    np.testing.assert_allclose(kin.pose_from_joints(q, seed=[0, 0, round(X[2]), 0]), X, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
 def test_the_dynamics_of_every_type_balance_power(kind: str) -> None:
     """Without friction, τ·q̇ = dE/dt along a smooth motion (central differences of the energy
     on a 0.1 ms grid): the torques, the Jacobians and the mass offsets agree."""
