@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from par4_driver.errors import ConfigError
+from par4_driver.errors import ConfigError, KinematicsError
 
 __all__ = [
     "Amplifier",
@@ -58,10 +58,32 @@ class RobotType(str, Enum):
     DUAL4 = "dual4"
 
 
+#: no value of a robot file is larger (in SI units: 1e9 m, rad/s, N m): squares and products of
+#: values beyond it overflow in the models (1e300 m arms did, as a bare OverflowError)
+MAX_MAGNITUDE = 1e9
+
+
+#: the workspace's plate-angle range stays within this many turns each way (the Dual4, whose tool
+#: turns without limit, samples ±2 turns; beyond a few, angles lose precision modulo 2π)
+MAX_TURNS = 10
+
+
+def _magnitude(key: str, value: float) -> None:
+    """A number of a robot file: finite (NaN and inf are checked where the rule is stated)
+    magnitudes up to ``MAX_MAGNITUDE``; integers too large for a float are refused here."""
+    try:
+        v = float(value)
+    except OverflowError as err:
+        raise ConfigError(f"{key} = {value!r:.40}: too large for a float") from err
+    if math.isfinite(v) and abs(v) > MAX_MAGNITUDE:
+        raise ConfigError(f"{key} = {value!r}: beyond {MAX_MAGNITUDE:g} (in SI units)")
+
+
 def _positive(key: str, value: float, *, allow_zero: bool = False) -> None:
     if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         rule = "a finite number >= 0" if allow_zero else "a finite number > 0"
         raise ConfigError(f"{key} = {value!r}: must be {rule}")
+    _magnitude(key, value)
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,6 +250,16 @@ class Workspace:
 
     def __post_init__(self) -> None:
         _positive("workspace.diameter", self.diameter)
+        for key, value in (("z_min", self.z_min), ("z_max", self.z_max)):
+            if not math.isfinite(value):
+                raise ConfigError(f"workspace.{key} = {value!r}: must be a finite number [m]")
+            _magnitude(f"workspace.{key}", value)
+        for key, value in (("theta_min_deg", self.theta_min), ("theta_max_deg", self.theta_max)):
+            if not (math.isfinite(value) and abs(value) <= MAX_TURNS * 2 * math.pi):
+                raise ConfigError(
+                    f"workspace.{key} = {math.degrees(value)!r}: must be a finite angle within "
+                    f"±{MAX_TURNS * 360} deg (the plate angle θ)"
+                )
         if not (self.z_min < self.z_max <= 0.0):
             raise ConfigError(
                 f"workspace.z = [{self.z_min}, {self.z_max}]: need z_min < z_max <= 0 (below the "
@@ -393,6 +425,7 @@ def _check_schema(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: st
         elif kind is float:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{path} = {value!r}: must be a number")
+            _magnitude(path, value)
         elif not isinstance(value, kind):
             raise ConfigError(f"{path} = {value!r}: must be a {kind.__name__}")
 
@@ -539,9 +572,11 @@ def load_robot_config(path: str | Path | None = None, *, check_reach: bool = Tru
     """
     path = Path(path) if path is not None else default_config_path()
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise ConfigError(f"cannot read robot config {path}: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from err
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: malformed YAML: {err}") from err
     if data is None:
@@ -554,4 +589,6 @@ def load_robot_config(path: str | Path | None = None, *, check_reach: bool = Tru
             check_workspace_reachable(config)
     except ConfigError as err:
         raise ConfigError(f"{path}: {err}") from err
+    except KinematicsError as err:  # a rule above let through what the models cannot evaluate
+        raise ConfigError(f"{path}: the workspace cannot be evaluated: {err}") from err
     return config

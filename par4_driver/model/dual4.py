@@ -116,6 +116,7 @@ from par4_driver.model.config import (
     RobotConfig,
     RobotType,
     Workspace,
+    _magnitude,
 )
 from par4_driver.model.kinematics import (
     _F64,
@@ -173,12 +174,22 @@ _WHY = {
 }
 
 
+def _real_numbers(key: str, value: Any, n: int) -> tuple[float, ...] | None:
+    """``value`` as n floats if it is a sequence of n numbers (not a string, whose characters
+    would pass for digits, nor quoted numbers or bools), else None."""
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != n:
+        return None
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        return None
+    for v in value:
+        _magnitude(f"dual4.{key}", v)
+    return tuple(float(v) for v in value)
+
+
 def _quad(key: str, value: Any, *, positive: bool) -> Quad:
-    try:
-        vals = tuple(float(v) for v in value)
-        bad = len(vals) != 4 or any(isinstance(v, bool) for v in value)
-    except (TypeError, ValueError):
-        bad = True
+    got = _real_numbers(key, value, 4)
+    bad = got is None
+    vals = got or ()
     if bad or not all(math.isfinite(v) and (v > 0 or not positive) for v in vals):
         rule = "4 finite numbers > 0" if positive else "4 finite numbers"
         raise ConfigError(f"dual4.{key} = {value!r}: must be {rule}")
@@ -188,6 +199,7 @@ def _quad(key: str, value: Any, *, positive: bool) -> Quad:
 def _number(key: str, value: Any, *, allow_zero: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"dual4.{key} = {value!r}: must be a number")
+    _magnitude(f"dual4.{key}", value)
     v = float(value)
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         rule = "a finite number >= 0" if allow_zero else "a finite number > 0"
@@ -243,12 +255,9 @@ class Dual4Geometry:
         for key in ("delta_b1c1", "delta_b2c2", "delta_b2d"):
             set_(self, key, _number(key, getattr(self, key), allow_zero=True))
         cp = self.column_position
-        try:
-            col = tuple(float(v) for v in cp)
-            ok = len(col) == 2 and all(math.isfinite(v) for v in col)
-            ok = ok and not any(isinstance(v, bool) for v in cp)
-        except (TypeError, ValueError):
-            ok = False
+        got = _real_numbers("column_position", cp, 2)
+        col = got or (math.nan, math.nan)
+        ok = got is not None and all(math.isfinite(v) for v in col)
         if not ok:
             raise ConfigError(f"dual4.column_position = {cp!r}: must be 2 finite numbers [m]")
         set_(self, "column_position", col)

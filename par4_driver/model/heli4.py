@@ -106,7 +106,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from par4_driver.errors import ConfigError, KinematicsError
-from par4_driver.model.config import PlateVariant, RobotConfig, Workspace
+from par4_driver.model.config import PlateVariant, RobotConfig, Workspace, _magnitude
 from par4_driver.model.kinematics import (
     _F64,
     JOINT_MARGIN,
@@ -327,6 +327,7 @@ class Heli4Geometry:
             if key in numbers:
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
                     raise ConfigError(f"heli4.{key} = {value!r}: must be a number")
+                _magnitude(f"heli4.{key}", value)
                 if key == "thread_angle_deg":
                     kwargs["thread_angle"] = math.radians(float(value))
                 else:

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from par4_driver.errors import ConfigError
-from par4_driver.model.config import RobotConfig, load_robot_config
+from par4_driver.errors import ConfigError, KinematicsError
+from par4_driver.model.config import RobotConfig, RobotType, load_robot_config
 from par4_driver.model.robot import robot_kinematics
 
 __all__ = [
@@ -74,10 +74,20 @@ def check_workspace_reachable(config: RobotConfig) -> None:
     g, lim = config.geometry, config.joint_limits
     if not np.all(rep.reachable):
         n, i = np.argwhere(~rep.reachable)[0]
+        try:  # the model's own reason (a chain's reach, the Héli4's screw, a Dual4 level)
+            kin.joints_from_pose(X[n], check_limits=False)
+            why = f"chain {i + 1} cannot reach pose {np.round(X[n], 4).tolist()}"
+        except KinematicsError as err:
+            why = str(err)
+        if config.robot_type is RobotType.DUAL4:
+            what = "dual4: the legs and arms do not reach the nominal workspace"
+        else:  # the Par4's and the Héli4's arms and forearms are the geometry section's
+            what = (
+                f"geometry.forearm_length = {g.forearm_length} (with arm_length = "
+                f"{g.arm_length}): forearm too short to reach the nominal workspace"
+            )
         raise ConfigError(
-            f"geometry.forearm_length = {g.forearm_length} (with arm_length = {g.arm_length}): "
-            f"forearm too short to reach the nominal workspace: chain {i + 1} cannot reach pose "
-            f"{np.round(X[n], 4).tolist()} (workspace diameter {config.workspace.diameter} m, "
+            f"{what}: {why} (workspace diameter {config.workspace.diameter} m, "
             f"z in [{config.workspace.z_min}, {config.workspace.z_max}] m)"
         )
     if not np.all(rep.within_limits):

@@ -99,6 +99,23 @@ def _off_circle(d: dict) -> None:
         (lambda d: d["drives"].update(torque_peak=10.0), ["drives.torque_peak", "torque_nominal"]),
         (lambda d: d["dynamics"].update(f_v=float("nan")), ["dynamics.f_v", "nan"]),
         (lambda d: d["payload"].update(mass=-2), ["payload.mass", "-2"]),
+        # found by a hostile-input campaign: each was a bare OverflowError or a KinematicsError
+        # from the reach check naming no key, or loaded and gave wrong poses
+        (lambda d: d["geometry"].update(arm_length=10**400), ["geometry.arm_length", "too large"]),
+        (
+            lambda d: d["geometry"].update(arm_length=1e300),
+            ["geometry.arm_length", "beyond 1e+09"],
+        ),
+        (lambda d: d["workspace"].update(z_min=-1e300), ["workspace.z_min", "beyond"]),
+        (lambda d: d["workspace"].update(z_min=float("-inf")), ["workspace.z_min", "finite"]),
+        (
+            lambda d: d["workspace"].update(theta_min_deg=float("-inf")),
+            ["workspace.theta_min_deg", "-inf", "finite angle"],
+        ),
+        (
+            lambda d: d["workspace"].update(theta_max_deg=1e5),
+            ["workspace.theta_max_deg", "100000", "3600 deg"],
+        ),
     ],
 )
 def test_bad_files_name_key_value_and_rule(tmp_path: Path, mutate, words: list[str]) -> None:
@@ -127,3 +144,7 @@ def test_malformed_yaml_and_missing_file(tmp_path: Path) -> None:
         load_robot_config(tmp_path / "nope.yaml")
     with pytest.raises(ConfigError, match="empty file"):
         load_robot_config(_write(tmp_path, ""))
+    latin1 = tmp_path / "latin1.yaml"
+    latin1.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_robot_config(latin1)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from par4_driver.errors import ConfigError, KinematicsError
-from par4_driver.model.config import RobotConfig, load_robot_config
+from par4_driver.model.config import RobotConfig, default_config_path, load_robot_config
 from par4_driver.model.dual4 import (
     Dual4Geometry,
     Dual4Kinematics,
@@ -657,6 +657,14 @@ def test_geometry_from_dict_and_validation() -> None:
         ({"forearm_lengths": (0.4, 0.4, 0.0, 0.3)}, r"dual4.forearm_lengths .* > 0"),
         ({"motor_heights": (0, 0, "x", 0)}, r"dual4.motor_heights"),
         ({"column_position": (0.1,)}, r"dual4.column_position = \(0.1,\): must be 2 finite"),
+        # a string's characters passed for digits, quoted numbers for numbers, huge values
+        # overflowed (a hostile-input campaign)
+        ({"motor_heights": "0000"}, r"dual4.motor_heights = '0000': must be 4 finite"),
+        ({"column_position": "00"}, r"dual4.column_position = '00': must be 2 finite"),
+        ({"arm_lengths": ["0.4", "0.4", "0.35", "0.35"]}, r"dual4.arm_lengths = .*must be 4"),
+        ({"leg_length": 10**400}, r"dual4.leg_length = 1000.*too large"),
+        ({"leg_length": 1e300}, r"dual4.leg_length = 1e\+300: beyond"),
+        ({"arm_lengths": (0.4, 0.4, 0.35, 1e300)}, r"dual4.arm_lengths = 1e\+300: beyond"),
         (
             {"arm_lengths": (0.1, 0.9, 0.35, 0.35), "forearm_lengths": (0.1, 0.1, 0.35, 0.35)},
             r"level I arms/forearms",
@@ -667,6 +675,21 @@ def test_geometry_from_dict_and_validation() -> None:
             Dual4Geometry.from_dict(kwargs)
     with pytest.raises(ConfigError, match="must be a mapping"):
         Dual4Geometry.from_dict([("leg_length", 0.2)])  # type: ignore[arg-type]
+
+
+def test_a_workspace_out_of_reach_is_named_in_the_dual4s_terms(tmp_path) -> None:
+    """Not the Par4's geometry.forearm_length, which a Dual4 file does not have."""
+    import yaml
+
+    data = yaml.safe_load(default_config_path("dual4.yaml").read_text())
+    data["workspace"]["diameter"] = 0.9
+    path = tmp_path / "wide.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError) as err:
+        load_robot_config(path)
+    assert "dual4: the legs and arms do not reach the nominal workspace" in str(err.value)
+    assert "forearm_length" not in str(err.value)
+    assert "workspace diameter 0.9 m" in str(err.value)
 
 
 def test_a_par4_config_is_refused_with_a_hint() -> None:

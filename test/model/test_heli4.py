@@ -87,6 +87,11 @@ def test_geometry_from_dict() -> None:
     assert (g.pitch, g.thread, g.chains_b) == (0.06, ThreadHand.LEFT, (2, 4))
     assert g.thread_angle == pytest.approx(math.radians(14.5))
     assert Heli4Geometry.from_dict({}) == Heli4Geometry()
+    # too large for a float, or for the models' squares (a bare OverflowError before)
+    with pytest.raises(ConfigError, match=r"heli4.pitch = 1000.*too large for a float"):
+        Heli4Geometry.from_dict({"pitch": 10**400})
+    with pytest.raises(ConfigError, match=r"heli4.gap = 1e\+300: beyond 1e\+09"):
+        Heli4Geometry.from_dict({"gap": 1e300})
     with pytest.raises(ConfigError, match=r"unknown key 'heli4.pich' \(allowed here: chains_b, "):
         Heli4Geometry.from_dict({"pich": 0.05})
     with pytest.raises(ConfigError, match=r"heli4.gap = 'wide': must be a number"):
