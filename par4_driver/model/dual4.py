@@ -752,6 +752,8 @@ class Dual4Kinematics(ClosureMotion):
         """
         Xb, single = _as_batch(X, "pose")
         qb, _ = _as_batch(q, "joints")
+        _check_finite(Xb, "pose")
+        _check_finite(qb, "joints")
         d, dA, _, Jx, *_ = self._terms(Xb, qb)
         Jq = np.zeros_like(Jx)
         idx = np.arange(4)
@@ -840,6 +842,8 @@ class Dual4Kinematics(ClosureMotion):
         """
         Xb, single = _as_batch(X, "pose")
         qb, _ = _as_batch(q, "joints")
+        _check_finite(Xb, "pose")
+        _check_finite(qb, "joints")
         m = self.level_margins(Xb, qb)
         Jx, Jq = self.jacobians(Xb, qb)
         Jxs = Jx / self.l[:, None] * np.array([1.0, 1.0, 1.0, 1.0 / self.lam])

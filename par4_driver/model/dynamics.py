@@ -20,14 +20,16 @@ Everything is vectorised over samples: arrays (n, 4) in, (n, 4) out.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from par4_driver.errors import KinematicsError
 from par4_driver.model.config import Payload, RobotConfig
-from par4_driver.model.kinematics import Kinematics, _as_batch
+from par4_driver.model.kinematics import Kinematics, _as_batch, _check_finite
 
 __all__ = ["Dynamics", "PayloadRows", "SampleDynamics"]
 
@@ -71,11 +73,13 @@ class SampleDynamics:
         single = False
         for k, a in enumerate(arrays):
             b, single_k = _as_batch(a, f"argument {k}")
+            if not math.isfinite(float(b.sum())):  # one sum: the exact check only when needed
+                _check_finite(b, f"argument {k}")  # NaN or inf would come out as torques
             out.append(b)
             single = single or single_k
         n = {a.shape[0] for a in out}
         if len(n) != 1:
-            raise ValueError(f"all arrays need the same number of samples, got {sorted(n)}")
+            raise KinematicsError(f"all arrays need the same number of samples, got {sorted(n)}")
         return out, single
 
     def torques_from_joint_motion(

@@ -671,6 +671,8 @@ class Heli4Kinematics(ClosureMotion):
         qb, _ = _as_batch(q, "joints")
         if qb.shape != Xb.shape:
             raise KinematicsError(f"pose shape {Xb.shape} and joints shape {qb.shape} differ")
+        _check_finite(Xb, "pose")
+        _check_finite(qb, "joints")
         return Xb, qb, single
 
     def jacobians(self, X: ArrayLike, q: ArrayLike) -> tuple[F64, F64]:

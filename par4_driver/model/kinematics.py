@@ -491,6 +491,8 @@ class Kinematics(ClosureMotion):
         qb, _ = _as_batch(q, "joints")
         if qb.shape != Xb.shape:
             raise KinematicsError(f"pose shape {Xb.shape} and joints shape {qb.shape} differ")
+        _check_finite(Xb, "pose")
+        _check_finite(qb, "joints")
         d, dA, dn, _, _ = self._chain_vectors(Xb, qb)
         Jx = np.empty((Xb.shape[0], 4, 4))
         Jx[..., :3] = d

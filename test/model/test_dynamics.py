@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from model_helpers import random_poses
 
+from par4_driver.errors import KinematicsError
 from par4_driver.model.config import Payload, RobotConfig
 from par4_driver.model.dynamics import Dynamics
 
@@ -148,7 +149,7 @@ def test_payload_and_friction_terms(default_config: RobotConfig) -> None:
 
 def test_shape_mismatch_is_rejected(default_config: RobotConfig) -> None:
     dyn = Dynamics(default_config)
-    with pytest.raises(ValueError, match="same number of samples"):
+    with pytest.raises(KinematicsError, match="same number of samples"):
         dyn.torques(
             np.zeros((3, 4)),
             np.zeros((3, 4)),

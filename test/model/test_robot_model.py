@@ -149,6 +149,11 @@ def test_every_type_refuses_a_non_finite_seed_or_joint(kind: str) -> None:
                 kin.dgm_one(qb, X)
             with pytest.raises(KinematicsError, match=r"non-finite|outside"):
                 kin.pose_from_joints(qb)
+            for Xb, qb2 in ((seed, q), (X, qb)):  # the velocity model and the margins too
+                with pytest.raises(KinematicsError, match="non-finite"):
+                    kin.jacobians(Xb, qb2)
+                with pytest.raises(KinematicsError, match="non-finite"):
+                    kin.singularity_margins(Xb, qb2)
     # and the good input still gives the pose
     np.testing.assert_allclose(kin.dgm_one(q, X).pose, X, atol=1e-9)
 
@@ -223,6 +228,32 @@ def test_every_type_refuses_what_is_not_real_numbers_of_the_right_shape(kind: st
             kin.dgm_one(q, None)
     # ints are real numbers: accepted as such
     np.testing.assert_allclose(kin.pose_from_joints(q, seed=[0, 0, round(X[2]), 0]), X, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
+def test_every_types_dynamics_refuses_non_finite_motion(kind: str) -> None:
+    """A NaN or inf in any argument is a KinematicsError naming it, not a NaN torque row (a
+    hostile-input campaign found both models passing them through)."""
+    from par4_driver.errors import KinematicsError
+
+    config = load_robot_config(default_config_path(ROBOT_FILES[kind]))
+    kin = robot_kinematics(config)
+    dyn = robot_dynamics(config, kin)
+    X, Xd, Xdd, q, qd, qdd = _motion(config, kin, n=3)
+    args = [X, Xd, Xdd, q, qd, qdd]
+    assert np.isfinite(dyn.torques(*args)).all()
+    for k in range(6):
+        for bad in (np.nan, np.inf):
+            broken = [a.copy() for a in args]
+            broken[k][1, 2] = bad
+            with pytest.raises(
+                KinematicsError, match=f"argument {k}: non-finite value .* sample 1"
+            ):
+                dyn.torques(*broken)
+    with pytest.raises(KinematicsError, match="non-finite"):
+        dyn.gravity_torques(X, np.where(np.arange(4) == 2, np.nan, q))
+    with pytest.raises(KinematicsError, match="same number of samples"):
+        dyn.torques(X, Xd, Xdd, q[:2], qd, qdd)
 
 
 @pytest.mark.parametrize("kind", sorted(ROBOT_FILES))
