@@ -71,7 +71,8 @@ class JointLimitSet:
 
         Args:
             config: the robot.
-            torque: a lower torque bound [N·m] (None: the drives' ``torque_peak``).
+            torque: a lower torque bound [N·m] (None: the drives' ``torque_peak``; a value
+                above it does not raise it: the drive cannot give more).
             jerk: jerk bound [rad/s³] (the robot file has none).
         """
         jl, dr = config.joint_limits, config.drives
@@ -80,7 +81,7 @@ class JointLimitSet:
             jl.position_max,
             min(jl.velocity_max, dr.speed_max),
             jl.acceleration_max,
-            dr.torque_peak if torque is None else torque,
+            dr.torque_peak if torque is None else min(torque, dr.torque_peak),
             jerk,
         )
 

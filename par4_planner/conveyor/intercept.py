@@ -30,13 +30,20 @@ from enum import Enum
 
 import numpy as np
 
-from par4_driver.errors import Par4Error, PlanningError
+from par4_driver.errors import ConfigError, Par4Error, PlanningError
 from par4_driver.model.config import Payload, RobotConfig
 from par4_driver.model.robot import DynamicModel, robot_dynamics
 from par4_planner.conveyor.belt import BeltEstimator
 from par4_planner.conveyor.tracking import Track
-from par4_planner.motion.cycle import Law, MoveOptions, plan_move, plan_trajectory
-from par4_planner.motion.limits import JointLimitSet, require_within_limits
+from par4_planner.motion.cycle import (
+    MAX_PERIOD,
+    Law,
+    MoveOptions,
+    limit_check,
+    plan_move,
+    plan_trajectory,
+)
+from par4_planner.motion.limits import JointLimitSet
 from par4_planner.motion.paths import plate_angle_change
 from par4_planner.motion.sequence import ConstantVelocity, Sequence
 from par4_planner.motion.trajectory import PathTrajectory, TrajectorySamples
@@ -80,9 +87,9 @@ class PickWindow:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.upstream) and math.isfinite(self.downstream)):
-            raise ValueError("pick window limits must be finite")
+            raise ConfigError("pick window limits must be finite")
         if self.upstream >= self.downstream:
-            raise ValueError(
+            raise ConfigError(
                 f"pick window upstream {self.upstream} m must be below downstream "
                 f"{self.downstream} m"
             )
@@ -133,18 +140,23 @@ class CycleConfig:
         for name in ("dwell", "release", "idle_tolerance", "period"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"cycle {name} = {v} s must be finite and >= 0")
+                raise ConfigError(f"cycle {name} = {v} s must be finite and >= 0")
         if self.dwell <= 0 or self.period <= 0:
-            raise ValueError("cycle dwell and period must be > 0")
+            raise ConfigError("cycle dwell and period must be > 0")
+        if self.period > MAX_PERIOD:
+            raise ConfigError(
+                f"cycle period {self.period} s must be <= {MAX_PERIOD} s (the samples sent to the "
+                "driver, where the limits are checked)"
+            )
         if not 0 <= self.grasp_delay < self.dwell:
-            raise ValueError(
+            raise ConfigError(
                 f"grasp_delay {self.grasp_delay} s must be >= 0 and below the dwell {self.dwell} s"
             )
         if len(self.place) != 4 or not all(math.isfinite(v) for v in self.place):
-            raise ValueError(f"place pose {self.place} must be 4 finite values (x, y, z, yaw)")
+            raise ConfigError(f"place pose {self.place} must be 4 finite values (x, y, z, yaw)")
         for cls, sym in self.symmetry.items():
             if not (0 < sym <= 2 * math.pi):
-                raise ValueError(f"symmetry of class {cls!r} = {sym} rad must be in (0, 2π]")
+                raise ConfigError(f"symmetry of class {cls!r} = {sym} rad must be in (0, 2π]")
 
 
 @dataclass(frozen=True)
@@ -249,6 +261,13 @@ class CyclePlanner:
                         continue
                 rows.append(max(ts) if ts else math.nan)
             dd, tt = d[np.isfinite(rows)], np.array(rows)[np.isfinite(rows)]
+            if dd.size < 2:
+                raise InterceptionError(
+                    InterceptCode.UNREACHABLE,
+                    f"no move between the place station {self.place.tolist()} and the grasp "
+                    f"height {z} m can be planned (the duration table is empty): check place "
+                    "and grasp_height against the workspace",
+                )
             self._durations = (dd, tt)
         dd, tt = self._durations
         dist = _norm((np.asarray(point) - self.place[:3])[:2])
@@ -350,6 +369,11 @@ class CyclePlanner:
         self, track: Track, belt: BeltEstimator, v: float, t_ready: float, options: MoveOptions
     ) -> CyclePlan:
         c = self.config
+        if not (math.isfinite(v) and v > 0):  # ``BeltEstimator.check`` gives only such speeds
+            raise InterceptionError(
+                InterceptCode.LATE,
+                f"belt speed {v} m/s: interception needs a running belt (v > 0)",
+            )
         vel = belt.direction * v
         t_in, t_out = self.window_times(track, belt, v)
         if t_out - c.dwell < t_ready:
@@ -422,7 +446,7 @@ class CyclePlanner:
         seq = Sequence([approach, dwell, depart, hold])
         samples = seq.sample(c.period)
         try:
-            require_within_limits(samples, self.limits)
+            limit_check(seq, samples, self.limits)
         except PlanningError as e:
             raise InterceptionError(InterceptCode.LIMIT, str(e)) from e
         t_vac_off = seq.start_of(3)
@@ -490,7 +514,7 @@ class CyclePlanner:
         seq = Sequence([a2, dw2, d2, hold])
         samples = seq.sample(self.config.period)
         try:
-            require_within_limits(samples, self.limits)
+            limit_check(seq, samples, self.limits)
         except PlanningError as e:
             raise InterceptionError(InterceptCode.LIMIT, f"re-target by {delta}: {e}") from e
         return dataclasses.replace(

@@ -55,6 +55,8 @@ class Detection:
         """Raise ``InvalidDetectionError`` naming what is wrong (NaN, confidence, stamp, frame)."""
         if not frame_ok:
             raise InvalidDetectionError("the detection's frame is not par4_base")
+        if len(self.position) != 3:
+            raise InvalidDetectionError(f"position {self.position!r} must be (x, y, z)")
         for name, v in (
             ("position.x", self.position[0]),
             ("position.y", self.position[1]),

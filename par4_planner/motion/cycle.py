@@ -109,10 +109,65 @@ class MoveOptions:
     topp_step: float = 2e-3
 
     def __post_init__(self) -> None:
+        try:
+            Law(self.law)
+            if self.path is not None:
+                PathShape(self.path)
+        except ValueError as err:
+            raise InvalidMotionRequest(f"move options: {err}") from err
+        if not isinstance(self.check_limits, bool):
+            raise InvalidMotionRequest(f"check_limits {self.check_limits!r} must be a bool")
+        # (name, value, lowest, highest, unit): every bound keeps the motion and its samples
+        # of a sane size (an a_max of 1e-12 hung the planner, a period of 0.5 s hid a limit
+        # breach between its samples, a duration of -1 s was squared into 1 s)
+        for name, value, lo, hi, unit in (
+            ("rise", self.rise, 0.0, 1.0, "m"),
+            ("corner", self.corner, 0.0, 1.0, "m"),
+            ("a_max", self.a_max, 1e-2, 1e4, "m/s²"),
+            ("j_max", self.j_max, 1.0, 1e9, "m/s³"),
+            ("v_max", self.v_max, 1e-3, 100.0, "m/s"),
+            ("corner_speed_factor", self.corner_speed_factor, 1e-3, 1.0, ""),
+            ("period", self.period, 1e-5, MAX_PERIOD, "s"),
+            ("duration", self.duration, 1e-3, 600.0, "s"),
+            ("torque_limit", self.torque_limit, 0.0, math.inf, "N·m"),
+        ):
+            if value is None and name in ("duration", "torque_limit"):
+                continue
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (ok and math.isfinite(value) and lo <= value <= hi):  # type: ignore[arg-type,operator]
+                rng = f"in [{lo:g}, {hi:g}]" if math.isfinite(hi) else f"finite and >= {lo:g}"
+                raise InvalidMotionRequest(
+                    f"{name} {value!r}{' ' + unit if unit else ''} must be {rng}"
+                )
+        if self.torque_limit is not None and not self.torque_limit > 0:
+            raise InvalidMotionRequest(f"torque_limit {self.torque_limit} N·m must be > 0")
+        if self.corner_speed_factor >= 1.0:
+            raise InvalidMotionRequest(
+                f"corner_speed_factor {self.corner_speed_factor} must be < 1 ((4.18))"
+            )
         if not (math.isfinite(self.topp_step) and 1e-5 <= self.topp_step <= 0.05):
             raise InvalidMotionRequest(
                 f"topp_step {self.topp_step} m must be in [1e-5, 0.05] (the law's grid step)"
             )
+
+
+#: the longest sample period a move may ask for [s]: the driver interpolates between samples,
+#: and the limits are checked at them
+MAX_PERIOD = 0.01
+#: the limits are also checked at this period or finer [s] (``limit_check``): a move shorter
+#: than a few periods was checked only at its two ends, at rest, and a 3.6 µs move at
+#: 1.5e6 rad/s went through
+CHECK_PERIOD = 1e-3
+
+
+def limit_check(traj: Trajectory, samples: TrajectorySamples, limits: JointLimitSet) -> None:
+    """``require_within_limits`` on ``samples``, and on a finer sampling of ``traj`` when the
+    samples are coarser than ``CHECK_PERIOD`` or fewer than 20 over the motion."""
+    require_within_limits(samples, limits)
+    period = float(samples.t[1] - samples.t[0]) if samples.t.size > 1 else traj.duration
+    fine = min(CHECK_PERIOD, traj.duration / 20)
+    if fine < period * (1 - 1e-9) and traj.duration > 0:
+        require_within_limits(traj.sample(fine), limits)
 
 
 @dataclass(frozen=True)
@@ -143,16 +198,26 @@ class PlannedMove:
         }
 
 
+def _pose_arg(name: str, value: ArrayLike) -> np.ndarray:
+    """``value`` as a pose (4,) of finite floats, else InvalidMotionRequest (strings, complex
+    values and other shapes included: numpy would raise its own errors or drop imaginary parts)."""
+    try:
+        raw = np.asarray(value)
+        ok = raw.dtype.kind in "biuf" and raw.shape == (4,)
+        p = raw.astype(float) if ok else raw
+    except (TypeError, ValueError):
+        ok = False
+    if not (ok and np.all(np.isfinite(p))):
+        raise InvalidMotionRequest(
+            f"{name} pose {value!r:.100} must be 4 finite values (x, y, z, yaw)"
+        )
+    return p
+
+
 def _poses(
     dyn: DynamicModel, start: ArrayLike, goal: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    a = np.asarray(start, dtype=float)
-    b = np.asarray(goal, dtype=float)
-    for name, p in (("start", a), ("goal", b)):
-        if p.shape != (4,) or not np.all(np.isfinite(p)):
-            raise InvalidMotionRequest(
-                f"{name} pose {p.tolist()} must be 4 finite values (x, y, z, yaw)"
-            )
+    a, b = _pose_arg("start", start), _pose_arg("goal", goal)
     kin = dyn.kin
     ws = dyn.config.workspace
     th0 = float(kin.plate_angle(a[3]))
@@ -217,9 +282,7 @@ def plan_move(
     )
     samples = traj.sample(options.period)
     if options.check_limits:
-        require_within_limits(
-            samples, JointLimitSet.from_config(config, torque=options.torque_limit)
-        )
+        limit_check(traj, samples, JointLimitSet.from_config(config, torque=options.torque_limit))
     return PlannedMove(Law(options.law), traj, samples, time.perf_counter() - t0)
 
 
@@ -318,6 +381,8 @@ def _plan_trajectory(
     if v0 is not None and v1 is not None:
         drift = {"start_velocity": v0, "end_velocity": v1}
     if law is Law.RUCKIG:
+        if _norm(p1 - p0) <= 1e-9 and abs(th1 - th0) <= 1e-9:
+            raise PlanningError("start and goal coincide: nothing to plan")
         lim = AxisLimits(options.v_max, options.a_max, options.j_max)
         traj = cartesian_move(np.r_[p0, th0], np.r_[p1, th1], lim, dyn, payload=payload)
     else:

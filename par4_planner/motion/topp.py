@@ -98,7 +98,8 @@ class ToppLimits:
     def joint_limits(self, config: RobotConfig) -> JointLimitSet:
         """The joint limits the law holds to on ``config``'s robot (``torque`` applied)."""
         base = self.joints if self.joints is not None else JointLimitSet.from_config(config)
-        return base if self.torque is None else replace(base, torque=self.torque)
+        # a torque bound lowers the drives' (a higher one cannot raise what they deliver)
+        return base if self.torque is None else replace(base, torque=min(self.torque, base.torque))
 
 
 @dataclass(frozen=True)
