@@ -265,8 +265,8 @@ class CyclePlanner:
                 raise InterceptionError(
                     InterceptCode.UNREACHABLE,
                     f"no move between the place station {self.place.tolist()} and the grasp "
-                    f"height {z} m can be planned (the duration table is empty): check place "
-                    "and grasp_height against the workspace",
+                    f"height {z} m can be planned at two distances or more (the duration "
+                    "table): check place and grasp_height against the workspace",
                 )
             self._durations = (dd, tt)
         dd, tt = self._durations

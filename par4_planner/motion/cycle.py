@@ -17,8 +17,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from par4_driver.control.moves import AxisLimits
-from par4_driver.errors import InvalidMotionRequest, PlanningError, UnreachablePose
+from par4_driver.errors import (
+    InvalidMotionRequest,
+    KinematicsError,
+    PlanningError,
+    UnreachablePose,
+)
 from par4_driver.model.config import Payload, RobotConfig
+from par4_driver.model.kinematics import _four
 from par4_driver.model.robot import DynamicModel, robot_dynamics
 from par4_planner.motion.limits import JointLimitSet, require_within_limits
 from par4_planner.motion.paths import (
@@ -199,19 +205,12 @@ class PlannedMove:
 
 
 def _pose_arg(name: str, value: ArrayLike) -> np.ndarray:
-    """``value`` as a pose (4,) of finite floats, else InvalidMotionRequest (strings, complex
-    values and other shapes included: numpy would raise its own errors or drop imaginary parts)."""
+    """``value`` as a pose (4,) of finite floats (the model's single-sample check, ``_four``:
+    strings, complex values and other shapes refused), else InvalidMotionRequest."""
     try:
-        raw = np.asarray(value)
-        ok = raw.dtype.kind in "biuf" and raw.shape == (4,)
-        p = raw.astype(float) if ok else raw
-    except (TypeError, ValueError):
-        ok = False
-    if not (ok and np.all(np.isfinite(p))):
-        raise InvalidMotionRequest(
-            f"{name} pose {value!r:.100} must be 4 finite values (x, y, z, yaw)"
-        )
-    return p
+        return np.array(_four(value, f"{name} pose"))
+    except KinematicsError as err:
+        raise InvalidMotionRequest(f"{err}: need 4 finite values (x, y, z, yaw)") from err
 
 
 def _poses(

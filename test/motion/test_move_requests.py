@@ -118,7 +118,7 @@ def test_conveyor_cycle_settings_and_inputs_are_refused_with_their_reason(config
     with pytest.raises(ConfigError, match="place pose"):
         CycleConfig(place=(math.nan, 0.0, -0.65, 0.0))
     far = CyclePlanner(config, CycleConfig(place=(2.0, 0.0, -0.65, 0.0)))
-    with pytest.raises(InterceptionError, match="duration table is empty"):
+    with pytest.raises(InterceptionError, match="the duration table"):
         far.move_estimate(np.zeros(3))
     with pytest.raises(InvalidDetectionError, match=r"position \(0.1, 0.2\) must be"):
         Detection("a", "box", 1.0, (0.1, 0.2), 0.0).validate(1.0)  # type: ignore[arg-type]
